@@ -1,0 +1,161 @@
+"""An airframe's parameter set, read from its JSBSim aircraft folder.
+
+The JSBSim XML is the single source of every number (mass, inertia, geometry, surface travel,
+propulsion constants): this module parses it so that the Python side (trim, design, observer,
+plant propulsion) uses the very values JSBSim flies with.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+from aircraft.propulsion import MotorParams
+
+AIRCRAFT_ROOT = Path(__file__).resolve().parent
+G_MPS2 = 9.80665
+RHO_SEA_LEVEL_KGPM3 = 1.225
+
+_UNIT_TO_SI = {
+    "M": 1.0, "FT": 0.3048, "IN": 0.0254,
+    "M2": 1.0, "FT2": 0.3048**2,
+    "KG": 1.0, "LBS": 0.45359237,
+    "KG*M2": 1.0, "SLUG*FT2": 1.3558179483314004,
+}
+
+
+class AirframeError(ValueError):
+    """An airframe that does not exist or whose parameter file is incomplete or malformed."""
+
+
+@dataclass(frozen=True)
+class Airframe:
+    """Physical parameters of one airframe, SI units, as its JSBSim file defines them."""
+
+    name: str
+    folder: Path
+    mass_kg: float
+    ixx_kgm2: float
+    iyy_kgm2: float
+    izz_kgm2: float
+    ixz_kgm2: float
+    wing_area_m2: float
+    wing_span_m: float
+    chord_m: float
+    elevon_max_rad: float
+    elevon_rate_max_radps: float
+    motor: MotorParams
+    propeller_diameter_m: float
+    battery_voltage_v: float
+    propeller_table_csv: Path
+
+    @property
+    def jsbsim_root(self) -> Path:
+        """Folder that JSBSim takes as its root (it holds ``aircraft/<name>/<name>.xml``)."""
+        return self.folder.parent.parent
+
+
+def list_airframes() -> list[str]:
+    """Names of the airframe folders shipped under ``aircraft/``."""
+    return sorted(p.name for p in AIRCRAFT_ROOT.iterdir() if (p / f"{p.name}.xml").is_file())
+
+
+def _si(element: ET.Element | None, what: str) -> float:
+    if element is None or element.text is None:
+        raise AirframeError(f"missing {what}")
+    unit = element.get("unit", "")
+    if unit not in _UNIT_TO_SI:
+        raise AirframeError(f"{what}: unit {unit!r} not understood")
+    try:
+        return float(element.text) * _UNIT_TO_SI[unit]
+    except ValueError as exc:
+        raise AirframeError(f"{what}: {element.text.strip()!r} is not a number") from exc
+
+
+def _number(element: ET.Element | None, what: str) -> float:
+    if element is None or element.text is None:
+        raise AirframeError(f"missing {what}")
+    try:
+        return float(element.text)
+    except ValueError as exc:
+        raise AirframeError(f"{what}: {element.text.strip()!r} is not a number") from exc
+
+
+def _declared_properties(root: ET.Element) -> dict[str, float]:
+    """``<property value="…">name</property>`` declarations of every ``<system>``."""
+    values: dict[str, float] = {}
+    for prop in root.iter("property"):
+        value = prop.get("value")
+        if value is not None and prop.text:
+            try:
+                values[prop.text.strip()] = float(value)
+            except ValueError as exc:
+                raise AirframeError(f"property {prop.text.strip()}: {value!r} is not a number") from exc
+    return values
+
+
+def _positive(values: dict[str, float], name: str) -> float:
+    if name not in values:
+        raise AirframeError(f"missing property {name}")
+    if not values[name] > 0.0:
+        raise AirframeError(f"property {name} must be positive, got {values[name]}")
+    return values[name]
+
+
+def load_airframe(name: str, root: Path = AIRCRAFT_ROOT) -> Airframe:
+    """Read the parameter set of airframe ``name`` from ``root/<name>/<name>.xml``.
+
+    Raises:
+        AirframeError: unknown airframe, or a missing, non-numeric or non-physical parameter.
+    """
+    folder = root / name
+    xml_path = folder / f"{name}.xml"
+    if not xml_path.is_file():
+        known = ", ".join(list_airframes()) or "none"
+        raise AirframeError(f"unknown airframe {name!r} (known: {known})")
+    try:
+        tree = ET.parse(xml_path).getroot()
+    except ET.ParseError as exc:
+        raise AirframeError(f"{xml_path}: malformed XML ({exc})") from exc
+
+    metrics = tree.find("metrics")
+    mass = tree.find("mass_balance")
+    if metrics is None or mass is None:
+        raise AirframeError(f"{xml_path}: missing <metrics> or <mass_balance>")
+    actuator = tree.find(".//actuator")
+    if actuator is None:
+        raise AirframeError(f"{xml_path}: no elevon <actuator>")
+    props = _declared_properties(tree)
+    table = folder / "apc_8x6e_per3.csv"
+    if not table.is_file():
+        raise AirframeError(f"missing propeller table {table}")
+
+    frame = Airframe(
+        name=name,
+        folder=folder,
+        mass_kg=_si(mass.find("emptywt"), "mass_balance/emptywt"),
+        ixx_kgm2=_si(mass.find("ixx"), "mass_balance/ixx"),
+        iyy_kgm2=_si(mass.find("iyy"), "mass_balance/iyy"),
+        izz_kgm2=_si(mass.find("izz"), "mass_balance/izz"),
+        ixz_kgm2=_si(mass.find("ixz"), "mass_balance/ixz"),
+        wing_area_m2=_si(metrics.find("wingarea"), "metrics/wingarea"),
+        wing_span_m=_si(metrics.find("wingspan"), "metrics/wingspan"),
+        chord_m=_si(metrics.find("chord"), "metrics/chord"),
+        elevon_max_rad=_number(actuator.find("clipto/max"), "actuator clipto/max"),
+        elevon_rate_max_radps=_number(actuator.find("rate_limit"), "actuator rate_limit"),
+        motor=MotorParams(
+            kv_rpm_per_v=_positive(props, "propulsion/motor-kv-rpm_per_v"),
+            resistance_ohm=_positive(props, "propulsion/motor-resistance-ohm"),
+            no_load_current_a=_positive(props, "propulsion/motor-no-load-current-a"),
+            rotor_inertia_kgm2=_positive(props, "propulsion/rotor-inertia-kgm2"),
+        ),
+        propeller_diameter_m=_positive(props, "propulsion/propeller-diameter-m"),
+        battery_voltage_v=_positive(props, "propulsion/battery-voltage-v"),
+        propeller_table_csv=table,
+    )
+    for field_name in ("mass_kg", "ixx_kgm2", "iyy_kgm2", "izz_kgm2", "wing_area_m2",
+                       "wing_span_m", "chord_m", "elevon_max_rad", "elevon_rate_max_radps"):
+        if not getattr(frame, field_name) > 0.0:
+            raise AirframeError(f"{xml_path}: {field_name} must be positive")
+    return frame

@@ -1,0 +1,303 @@
+"""Trim and linearisation of the non-linear JSBSim model (paper 000 sections 2 and 3.3).
+
+Linearisation is by central finite differences of JSBSim's own derivatives (``run_ic`` at a
+perturbed state, no integration), not FGLinearization: that one needs a JSBSim engine, which
+this airframe does not have (its propulsion is integrated in Python), and it segfaults without
+one. Finite differences also give, from the same evaluations, the linearised accelerometer
+output (specific force), which FGLinearization does not offer.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import asdict, dataclass, replace
+
+import control
+import numpy as np
+from scipy.optimize import brentq, least_squares
+
+from aircraft.airframe import Airframe, G_MPS2
+from aircraft.plant import FlightCondition, WingPlant
+from aircraft.propulsion import PropellerTable, motor_current_a
+
+log = logging.getLogger(__name__)
+
+STATE_NAMES = ("u", "v", "w", "p", "q", "r", "phi", "theta")
+INPUT_NAMES = ("elevator", "aileron", "thrust")
+LONGITUDINAL = (0, 2, 4, 7)
+LATERAL = (1, 3, 5, 6)
+
+
+class TrimError(ValueError):
+    """No steady level flight exists at the requested condition."""
+
+
+@dataclass(frozen=True)
+class TrimPoint:
+    """Steady, level, straight flight (paper 000 section 5: the linearisation point)."""
+
+    airspeed_mps: float
+    altitude_m: float
+    alpha_rad: float
+    beta_rad: float
+    phi_rad: float
+    theta_rad: float
+    elevator_rad: float
+    aileron_rad: float
+    thrust_n: float
+    torque_nm: float
+    omega_radps: float
+    voltage_v: float
+    u_mps: float
+    v_mps: float
+    w_mps: float
+    cl_max: float
+    alpha_stall_rad: float
+    stall_speed_mps: float
+
+    def condition(self) -> FlightCondition:
+        return FlightCondition(
+            u_mps=self.u_mps, v_mps=self.v_mps, w_mps=self.w_mps, p_radps=0.0, q_radps=0.0,
+            r_radps=0.0, phi_rad=self.phi_rad, theta_rad=self.theta_rad, psi_rad=0.0,
+            altitude_m=self.altitude_m, elevator_rad=self.elevator_rad,
+            aileron_rad=self.aileron_rad, thrust_n=self.thrust_n, torque_nm=self.torque_nm,
+            omega_radps=self.omega_radps, voltage_v=self.voltage_v)
+
+    def as_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class LinearModel:
+    """x' = A x + B u, specific force f = C_f x + D_f u, deviations from ``trim``.
+
+    x = (u, v, w, p, q, r, phi, theta) (paper eq. 2), u = (dE, dA, F) (paper eq. 15). The F
+    column carries the reaction torque a_Q/F F with it (paper eq. 9). ``B_prop`` and ``D_prop``
+    split the propulsion into a pure force F and a pure torque Q, the (B_o, E) of paper eq. 29.
+    """
+
+    trim: TrimPoint
+    A: np.ndarray       # (8, 8)
+    B: np.ndarray       # (8, 3)
+    C_f: np.ndarray     # (3, 8)
+    D_f: np.ndarray     # (3, 3)
+    B_prop: np.ndarray  # (8, 2): columns d x'/dF (N), d x'/dQ (N.m)
+    D_prop: np.ndarray  # (3, 2): columns d f/dF, d f/dQ
+    a_q_per_f_m: float  # dQ/dF of the propeller at trim (paper eq. 9), N.m per N
+
+    @property
+    def C_imu(self) -> np.ndarray:
+        """(6, 8): a real IMU's output, specific force then body rates."""
+        gyro = np.zeros((3, 8))
+        gyro[0, 3] = gyro[1, 4] = gyro[2, 5] = 1.0
+        return np.vstack([self.C_f, gyro])
+
+    @property
+    def D_imu(self) -> np.ndarray:
+        """(6, 3)."""
+        return np.vstack([self.D_f, np.zeros((3, 3))])
+
+
+def omega_for_table_thrust(table: PropellerTable, thrust_n: float, airspeed_mps: float,
+                           rho_kgpm3: float, omega_max_radps: float) -> float:
+    """Rotor speed at which the plant's propeller gives ``thrust_n`` at ``airspeed_mps``."""
+    def excess(omega: float) -> float:
+        return table.thrust_torque(omega, airspeed_mps, rho_kgpm3)[0] - thrust_n
+    if excess(omega_max_radps) < 0.0:
+        raise TrimError(f"the propeller cannot give {thrust_n:.2f} N at {airspeed_mps:.1f} m/s "
+                        f"(at most {thrust_n + excess(omega_max_radps):.2f} N with a full battery)")
+    return brentq(excess, 1.0, omega_max_radps, xtol=1e-9)
+
+
+def steady_voltage_v(airframe: Airframe, omega_radps: float, torque_nm: float) -> float:
+    """Voltage holding the rotor at ``omega_radps`` against ``torque_nm`` (paper eq. 10-11)."""
+    motor = airframe.motor
+    current_a = motor.kv_radps_per_v * torque_nm + motor.no_load_current_a
+    return omega_radps / motor.kv_radps_per_v + motor.resistance_ohm * current_a
+
+
+def full_throttle_omega_radps(airframe: Airframe, table: PropellerTable, airspeed_mps: float,
+                              rho_kgpm3: float) -> float:
+    """Steady rotor speed at full battery voltage (motor torque = propeller torque)."""
+    motor = airframe.motor
+    v_batt = airframe.battery_voltage_v
+
+    def net(omega: float) -> float:
+        q_motor = (motor_current_a(v_batt, omega, motor) - motor.no_load_current_a) / motor.kv_radps_per_v
+        return q_motor - table.thrust_torque(omega, airspeed_mps, rho_kgpm3)[1]
+    return brentq(net, 1.0, v_batt * motor.kv_radps_per_v, xtol=1e-9)
+
+
+def stall_properties(plant: WingPlant, airspeed_mps: float, altitude_m: float) -> tuple[float, float]:
+    """(CL_max, alpha at CL_max) of the model's lift curve CL(alpha) (stall blending included)."""
+    alphas = np.linspace(0.0, 0.7, 141)
+    cls = []
+    for a in alphas:
+        c = FlightCondition(airspeed_mps * math.cos(a), 0.0, airspeed_mps * math.sin(a), 0.0, 0.0,
+                            0.0, 0.0, a, 0.0, altitude_m, 0.0, 0.0, 0.0, 0.0)
+        plant.evaluate(c)
+        cls.append(plant.fdm["aero/cl-alpha"])
+    i = int(np.argmax(cls))
+    lo, hi = alphas[max(i - 1, 0)], alphas[min(i + 1, len(alphas) - 1)]
+    fine = np.linspace(lo, hi, 41)
+    best = (cls[i], alphas[i])
+    for a in fine:
+        c = FlightCondition(airspeed_mps * math.cos(a), 0.0, airspeed_mps * math.sin(a), 0.0, 0.0,
+                            0.0, 0.0, a, 0.0, altitude_m, 0.0, 0.0, 0.0, 0.0)
+        plant.evaluate(c)
+        if plant.fdm["aero/cl-alpha"] > best[0]:
+            best = (plant.fdm["aero/cl-alpha"], a)
+    return best
+
+
+def trim_level(airframe: Airframe, airspeed_mps: float = 15.0, altitude_m: float = 100.0,
+               plant: WingPlant | None = None) -> TrimPoint:
+    """Steady, level, straight flight at ``airspeed_mps``.
+
+    Unknowns alpha, beta, phi, theta, dE, dA, F; equations u', v', w', p', q', r', h' = 0. The
+    propeller's reaction torque (which depends on F through the table) is balanced by the
+    elevons, so dA, beta and phi are small but not zero: "wings level" within a fraction of a
+    degree. Raises TrimError when the airspeed is below the stall speed, needs more elevator
+    than the servos travel, or more thrust than the battery gives.
+    """
+    if not (math.isfinite(airspeed_mps) and airspeed_mps > 0.0):
+        raise TrimError(f"airspeed must be a positive number, got {airspeed_mps}")
+    plant = plant or WingPlant(airframe)
+    table = plant.table
+    rho = plant.fdm["atmosphere/rho-slugs_ft3"] * 515.378818
+    cl_max, alpha_stall = stall_properties(plant, airspeed_mps, altitude_m)
+    weight_n = airframe.mass_kg * G_MPS2
+    stall_speed = math.sqrt(2.0 * weight_n / (rho * airframe.wing_area_m2 * cl_max))
+    if airspeed_mps <= stall_speed:
+        raise TrimError(f"{airspeed_mps:.1f} m/s is below the stall speed {stall_speed:.1f} m/s "
+                        f"(CL_max {cl_max:.2f} at alpha {math.degrees(alpha_stall):.1f} deg)")
+    omega_max = full_throttle_omega_radps(airframe, table, airspeed_mps, rho)
+
+    def condition(z: np.ndarray) -> FlightCondition:
+        alpha, beta, phi, theta, de, da, thrust = z
+        va = airspeed_mps
+        u, v, w = (va * math.cos(alpha) * math.cos(beta), va * math.sin(beta),
+                   va * math.sin(alpha) * math.cos(beta))
+        omega = omega_for_table_thrust(table, max(thrust, 0.0), u, rho, 1.5 * omega_max)
+        torque = table.thrust_torque(omega, u, rho)[1]
+        return FlightCondition(u, v, w, 0.0, 0.0, 0.0, phi, theta, 0.0, altitude_m, de, da,
+                               thrust, torque, omega)
+
+    def residual(z: np.ndarray) -> np.ndarray:
+        d = plant.evaluate(condition(z))
+        return np.concatenate([d.x_dot[:6], [d.altitude_rate_mps]])
+
+    cl_needed = weight_n / (0.5 * rho * airspeed_mps**2 * airframe.wing_area_m2)
+    alpha_guess = min(cl_needed / 3.5, alpha_stall)
+    # Bounds keep the solver on the physical branch (attached flow side, surfaces within twice
+    # their travel); a few elevator guesses cover low and high speeds.
+    lower = [-0.2, -0.3, -0.5, -0.5, -2 * airframe.elevon_max_rad, -airframe.elevon_max_rad, 0.0]
+    upper = [alpha_stall + 0.1, 0.3, 0.5, 0.8, 2 * airframe.elevon_max_rad,
+             airframe.elevon_max_rad, weight_n]
+    sol = None
+    for de_guess in (-0.2, -0.5, 0.0):
+        z0 = np.clip([alpha_guess, 0.0, 0.0, alpha_guess, de_guess, 0.0, 0.1 * weight_n],
+                     lower, upper)
+        attempt = least_squares(residual, z0, bounds=(lower, upper), xtol=1e-14, ftol=1e-14,
+                                gtol=1e-14, max_nfev=400)
+        if sol is None or attempt.cost < sol.cost:
+            sol = attempt
+        if np.max(np.abs(sol.fun)) < 1e-9:
+            break
+    alpha, beta, phi, theta, de, da, thrust = sol.x
+    emax = airframe.elevon_max_rad
+    # The servos clip at their travel (also while trimming), so a solution that needs more
+    # elevator ends on the clip with a residual moment.
+    if abs(de) + abs(da) > emax - 1e-6:
+        raise TrimError(f"{airspeed_mps:.1f} m/s needs more elevator than the elevons' travel of "
+                        f"±{math.degrees(emax):.0f} deg (alpha would be about "
+                        f"{math.degrees(alpha):.0f} deg)")
+    if np.max(np.abs(sol.fun)) > 1e-6:
+        raise TrimError(f"no steady level flight found at {airspeed_mps:.1f} m/s "
+                        f"(residual {np.max(np.abs(sol.fun)):.2g})")
+    if alpha >= alpha_stall:
+        raise TrimError(f"{airspeed_mps:.1f} m/s needs alpha {math.degrees(alpha):.1f} deg, "
+                        f"beyond the stall at {math.degrees(alpha_stall):.1f} deg")
+    c = condition(sol.x)
+    thrust_max = table.thrust_torque(omega_max, c.u_mps, rho)[0]
+    if thrust > thrust_max:
+        raise TrimError(f"{airspeed_mps:.1f} m/s needs {thrust:.2f} N of thrust, the propulsion "
+                        f"gives at most {thrust_max:.2f} N")
+    voltage = steady_voltage_v(airframe, c.omega_radps, c.torque_nm)
+    return TrimPoint(
+        airspeed_mps=airspeed_mps, altitude_m=altitude_m, alpha_rad=alpha, beta_rad=beta,
+        phi_rad=phi, theta_rad=theta, elevator_rad=de, aileron_rad=da, thrust_n=thrust,
+        torque_nm=c.torque_nm, omega_radps=c.omega_radps, voltage_v=voltage, u_mps=c.u_mps,
+        v_mps=c.v_mps, w_mps=c.w_mps, cl_max=cl_max, alpha_stall_rad=alpha_stall,
+        stall_speed_mps=stall_speed)
+
+
+def linearise(airframe: Airframe, trim: TrimPoint, plant: WingPlant | None = None,
+              step: float = 1e-4) -> LinearModel:
+    """A, B (paper eq. 16) and the specific-force output C_f, D_f by central differences.
+
+    The thrust input F moves the propeller's reaction torque with it, Q = Q0 + a_Q/F (F - F0)
+    (paper eq. 9 and the remark after eq. 16), a_Q/F being the table's slope at trim.
+    """
+    plant = plant or WingPlant(airframe)
+    rho = plant.fdm["atmosphere/rho-slugs_ft3"] * 515.378818
+    table = plant.table
+    h_omega = 1e-3 * trim.omega_radps
+    f_hi, q_hi = table.thrust_torque(trim.omega_radps + h_omega, trim.u_mps, rho)
+    f_lo, q_lo = table.thrust_torque(trim.omega_radps - h_omega, trim.u_mps, rho)
+    a_qf = (q_hi - q_lo) / (f_hi - f_lo)
+    base = trim.condition()
+
+    def perturbed(i: int, h: float) -> FlightCondition:
+        fields = ("u_mps", "v_mps", "w_mps", "p_radps", "q_radps", "r_radps", "phi_rad",
+                  "theta_rad", "elevator_rad", "aileron_rad", "thrust_n", "torque_nm")
+        return replace(base, **{fields[i]: getattr(base, fields[i]) + h})
+
+    jac = np.zeros((11, 12))
+    for i in range(12):
+        hi = plant.evaluate(perturbed(i, step))
+        lo = plant.evaluate(perturbed(i, -step))
+        jac[:, i] = (np.concatenate([hi.x_dot, hi.specific_force_mps2])
+                     - np.concatenate([lo.x_dot, lo.specific_force_mps2])) / (2 * step)
+    plant.evaluate(base)  # leave the model at trim
+    prop_x, prop_f = jac[:8, 10:], jac[8:, 10:]
+    B = np.column_stack([jac[:8, 8:10], prop_x[:, 0] + a_qf * prop_x[:, 1]])
+    D_f = np.column_stack([jac[8:, 8:10], prop_f[:, 0] + a_qf * prop_f[:, 1]])
+    return LinearModel(trim=trim, A=jac[:8, :8], B=B, C_f=jac[8:, :8], D_f=D_f, B_prop=prop_x,
+                       D_prop=prop_f, a_q_per_f_m=a_qf)
+
+
+def name_modes(A: np.ndarray) -> list[tuple[str, complex]]:
+    """Each eigenvalue of A with the name of its mode.
+
+    A mode is longitudinal when its eigenvector lives mostly in (u, w, q, theta). Longitudinal:
+    the faster pair is the short period, the slower the phugoid. Lateral: the fastest real root
+    is the roll subsidence, the slowest real root the spiral, a complex pair the Dutch roll.
+    """
+    values, vectors = np.linalg.eig(A)
+    scale = np.array([1 / 15, 1 / 15, 1 / 15, 1, 1, 1, 1, 1])  # velocities vs angles
+    lon, lat = [], []
+    for k, lam in enumerate(values):
+        v = np.abs(vectors[:, k]) * scale
+        (lon if np.sum(v[list(LONGITUDINAL)] ** 2) >= np.sum(v[list(LATERAL)] ** 2) else lat).append(lam)
+    named: list[tuple[str, complex]] = []
+    lon.sort(key=lambda z: -abs(z))
+    for j, lam in enumerate(lon):
+        named.append(("short period" if j < 2 else "phugoid", complex(lam)))
+    real = sorted([z for z in lat if abs(z.imag) < 1e-9], key=lambda z: z.real)
+    for j, lam in enumerate(real):
+        name = "roll" if j == 0 else ("spiral" if j == len(real) - 1 else "lateral")
+        named.append((name, complex(lam)))
+    named += [("Dutch roll", complex(z)) for z in lat if abs(z.imag) >= 1e-9]
+    return named
+
+
+def ctrb_rank(model: LinearModel) -> int:
+    """Rank of [B AB … A^7 B] (paper section 3.1: 8)."""
+    return int(np.linalg.matrix_rank(control.ctrb(model.A, model.B)))
+
+
+def obsv_rank(model: LinearModel) -> int:
+    """Rank of the observability matrix for the IMU output (specific force, body rates)."""
+    return int(np.linalg.matrix_rank(control.obsv(model.A, model.C_imu)))
