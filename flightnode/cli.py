@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 
 from aircraft.airframe import AirframeError, load_airframe
 from aircraft.trim import TrimError, ctrb_rank, linearise, name_modes, obsv_rank, trim_level
+from controller.design import DesignError, DesignOptions, build_design
 
 EXIT_USAGE = 2
 
@@ -117,6 +118,47 @@ def cmd_trim(args: argparse.Namespace) -> int:
     return 0
 
 
+def design_report(args: argparse.Namespace) -> dict:
+    frame = load_airframe(args.airframe)
+    design = build_design(frame, DesignOptions(method=args.design, airspeed_mps=args.airspeed,
+                                               min_real_part=args.min_real_part))
+    p = design.nominal
+    fit = design.propeller_fit
+    return {
+        "airframe": frame.name,
+        "method": args.design,
+        "trim": p.model.trim.as_dict(),
+        "K": p.K.tolist(), "K_i": p.K_i.tolist(), "G": p.G.tolist(), "L": p.observer.L.tolist(),
+        "controller_poles": _complex_pairs(p.controller_poles),
+        "observer_poles": _complex_pairs(p.observer.poles_continuous),
+        "schedule_airspeeds_mps": design.airspeeds_mps.tolist(),
+        "propeller_fit": {"kf_omega": fit.prop.kf_omega, "kf_chi": fit.prop.kf_chi,
+                          "kq_omega": fit.prop.kq_omega, "kq_u": fit.prop.kq_u,
+                          "kq_chi": fit.prop.kq_chi, "thrust_rms_n": fit.thrust_rms_n},
+    }
+
+
+def _matrix(name: str, m) -> str:
+    rows = ["  [" + "  ".join(f"{v:9.4f}" for v in row) + "]" for row in m]
+    return f"{name} =\n" + "\n".join(rows)
+
+
+def cmd_design(args: argparse.Namespace) -> int:
+    report = design_report(args)
+    if args.json:
+        print(json.dumps(report))
+        return 0
+    print(f"Design of {report['airframe']} by {report['method']} at "
+          f"{report['trim']['airspeed_mps']:.1f} m/s (scheduled at "
+          f"{', '.join(f'{v:g}' for v in report['schedule_airspeeds_mps'])} m/s)")
+    print("x = (u, v, w, p, q, r, phi, theta), U = (dE, dA, F), Y_c = (u, phi, gamma)")
+    for name in ("K", "K_i", "G", "L"):
+        print(_matrix(name, report[name]))
+    print("controller poles (1/s): " + ", ".join(f"{re:.3f}{im:+.3f}j" for re, im in report["controller_poles"]))
+    print("observer poles (1/s):   " + ", ".join(f"{re:.3f}" for re, _ in report["observer_poles"]))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="flightnode", description=__doc__.splitlines()[0])
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
@@ -125,6 +167,14 @@ def build_parser() -> argparse.ArgumentParser:
     _add_airframe(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_trim)
+    p = sub.add_parser("design", help="gains K, K_i, G, L and poles of the u/phi/gamma law")
+    _add_airframe(p)
+    p.add_argument("--design", choices=("poles", "lqr"), default="poles",
+                   help="paper's pole rule (default) or LQR")
+    p.add_argument("--min-real-part", type=float, default=1.0, metavar="PER_S",
+                   help="slowest allowed closed-loop real part, 1/s (default 1)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_design)
     return parser
 
 
@@ -139,7 +189,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     func: Callable[[argparse.Namespace], int] = args.func
     try:
         return func(args)
-    except (AirframeError, TrimError, UsageError, FileNotFoundError) as exc:
+    except (AirframeError, TrimError, DesignError, UsageError, FileNotFoundError) as exc:
         print(f"flightnode {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

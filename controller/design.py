@@ -1,0 +1,258 @@
+"""Design of the u/phi/gamma law and its observer from the airframe's own model (paper 000 §3-4).
+
+Everything is computed at start-up from the airframe file: trim and finite-difference
+linearisation of the JSBSim model (``aircraft.trim``) at a few airspeeds, the paper's
+propeller model fitted to the plant's propeller table, then for each airspeed the state
+feedback K, the integral gain K_i, the steady-state gain G (eq. 20) and the observer gain L.
+Nothing is typed in by hand and the result is deterministic.
+
+The design is scheduled on airspeed: the linear aerodynamics are exact only near their trim,
+and at +5 m/s the quadratic drag alone biases an observer linearised at 15 m/s by tenths of
+m/s. Linearising at several airspeeds and interpolating the matrices with the estimated
+airspeed keeps the paper's linear law and observer, each used where its linearisation holds.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+
+import control
+import numpy as np
+
+from aircraft.airframe import Airframe, G_MPS2, RHO_SEA_LEVEL_KGPM3
+from aircraft.plant import WingPlant
+from aircraft.propulsion import (
+    FitResult, SimplifiedPropeller, fit_simplified, load_apc_table, omega_for_thrust,
+    omega_for_voltage,
+    simplified_thrust_n, simplified_torque_nm, voltage_for_omega,
+)
+from aircraft.trim import LinearModel, TrimError, linearise, trim_level
+from observer.luenberger import ObserverPoint, design_observer_point
+
+log = logging.getLogger(__name__)
+
+PAPER_OBSERVER_POLES = tuple(2.0 * p for p in (-1.0, -1.5, -2.0, -2.5, -3.0, -3.5, -4.0, -4.5))
+"""Paper 000 eq. 48: P_o = 2 (-1, -1.5, …, -4.5) 1/s."""
+
+
+class DesignError(ValueError):
+    """A design option that cannot give a stable, physical law or observer."""
+
+
+@dataclass(frozen=True)
+class DesignOptions:
+    """Everything a user may choose about the design; the defaults are the documented ones."""
+
+    method: str = "poles"                       # "poles" (paper §3.2) or "lqr"
+    airspeed_mps: float = 15.0                  # design (trim) airspeed
+    min_real_part: float = 1.0                  # 1/s: slowest allowed closed-loop real part
+    integrator_poles: tuple[float, ...] = (-0.8, -0.9, -1.1)   # 1/s, one per output u, phi, gamma
+    observer_poles: tuple[float, ...] = PAPER_OBSERVER_POLES   # 1/s, paper eq. 48
+    bias_poles: tuple[float, ...] = ()          # 1/s: none, or three to estimate gyro biases
+    imu_rate_hz: float = 250.0
+    schedule_step_mps: float = 2.5              # spacing of the airspeed schedule
+    schedule_span: tuple[int, int] = (-1, 4)    # design airspeed + k * step, k in this range
+    climb_thrust_margin: float = 0.8            # fraction of the excess thrust a climb may use
+    # LQR weights (Bryson: 1 / largest acceptable value^2)
+    lqr_state_max: tuple[float, ...] = (1.0, 1.0, 1.0, 0.5, 0.5, 0.5, 0.2, 0.2)
+    lqr_integral_max: tuple[float, ...] = (0.5, 0.2, 0.2)
+    lqr_input_max: tuple[float, ...] = (0.15, 0.15, 1.0)
+
+    def __post_init__(self) -> None:
+        if self.method not in ("poles", "lqr"):
+            raise DesignError(f"design method {self.method!r}: poles or lqr")
+        if not (math.isfinite(self.min_real_part) and self.min_real_part > 0.0):
+            raise DesignError(f"minimum real part {self.min_real_part} must be > 0: a pole at or "
+                              "right of the imaginary axis leaves a mode unstable")
+        nyquist = math.pi * self.imu_rate_hz
+        for name, poles, n in (("observer", self.observer_poles, 8),
+                               ("gyro-bias", self.bias_poles, len(self.bias_poles) and 3),
+                               ("integrator", self.integrator_poles, 3)):
+            if len(poles) != n:
+                raise DesignError(f"{name} poles: {n} needed, {len(poles)} given")
+            for p in poles:
+                if not (math.isfinite(p) and p < 0.0):
+                    raise DesignError(f"{name} pole {p}: must be a negative real number (stable)")
+                if abs(p) > 0.2 * nyquist:
+                    raise DesignError(f"{name} pole {p} 1/s is too fast for a {self.imu_rate_hz:g} Hz "
+                                      f"IMU (at most {0.2 * nyquist:.0f} 1/s)")
+
+
+@dataclass(frozen=True)
+class PointDesign:
+    """Law and observer at one airspeed of the schedule (deviations from its trim)."""
+
+    model: LinearModel
+    C_c: np.ndarray          # (3, 8) outputs u, phi, gamma (paper eq. 13-14)
+    K: np.ndarray            # (3, 8) state feedback
+    K_i: np.ndarray          # (3, 3) integral feedback
+    G: np.ndarray            # (3, 3) paper eq. 20
+    controller_poles: np.ndarray   # (11,) of the augmented closed loop
+    state_poles: np.ndarray        # (8,) placed by the paper's rule (poles) or LQR result
+    observer: ObserverPoint
+
+
+@dataclass(frozen=True)
+class Design:
+    """The scheduled design: one PointDesign per airspeed, sorted by airspeed."""
+
+    airframe: Airframe
+    options: DesignOptions
+    propeller: SimplifiedPropeller
+    propeller_fit: FitResult
+    points: tuple[PointDesign, ...]
+    design_index: int = field(default=0)
+
+    @property
+    def airspeeds_mps(self) -> np.ndarray:
+        return np.array([p.model.trim.airspeed_mps for p in self.points])
+
+    @property
+    def nominal(self) -> PointDesign:
+        return self.points[self.design_index]
+
+
+def output_matrix(trim_alpha_rad: float, trim_u_mps: float) -> np.ndarray:
+    """C_c of paper eq. 14: Y_c = (u, phi, gamma), gamma linearised per eq. 13.
+
+    d gamma = d theta - d w / u0 + (alpha0 / u0) d u.
+    """
+    c = np.zeros((3, 8))
+    c[0, 0] = 1.0
+    c[1, 6] = 1.0
+    c[2, 0] = trim_alpha_rad / trim_u_mps
+    c[2, 2] = -1.0 / trim_u_mps
+    c[2, 7] = 1.0
+    return c
+
+
+def paper_pole_rule(open_loop: np.ndarray, min_real_part: float) -> np.ndarray:
+    """Paper 000 §3.2: keep the imaginary parts, mirror unstable real parts, and move real parts
+    that are not negative enough to ``-min_real_part``."""
+    chosen = []
+    for lam in open_loop:
+        re = -abs(lam.real)
+        re = min(re, -min_real_part)
+        chosen.append(complex(re, lam.imag))
+    return np.array(chosen)
+
+
+def steady_state_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """G = -(C (A - B K)^-1 B)^-1, paper eq. 20."""
+    return -np.linalg.inv(C @ np.linalg.solve(A - B @ K, B))
+
+
+def _state_feedback(model: LinearModel, C_c: np.ndarray, options: DesignOptions
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    A, B = model.A, model.B
+    A_aug = np.block([[A, np.zeros((8, 3))], [C_c, np.zeros((3, 3))]])
+    B_aug = np.vstack([B, np.zeros((3, 3))])
+    if options.method == "poles":
+        state_poles = paper_pole_rule(np.linalg.eigvals(A), options.min_real_part)
+        poles = np.concatenate([state_poles, np.array(options.integrator_poles, dtype=complex)])
+        try:
+            K_aug = control.place(A_aug, B_aug, poles)
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            raise DesignError(f"pole placement failed: {exc}") from exc
+    else:
+        q = np.concatenate([options.lqr_state_max, options.lqr_integral_max]) ** -2.0
+        r = np.array(options.lqr_input_max) ** -2.0
+        K_aug, _, _ = control.lqr(A_aug, B_aug, np.diag(q), np.diag(r))
+        K_aug = np.asarray(K_aug)
+        state_poles = np.linalg.eigvals(A - B @ K_aug[:, :8])
+    closed = np.linalg.eigvals(A_aug - B_aug @ K_aug)
+    if np.max(closed.real) >= 0.0:
+        raise DesignError(f"the closed loop keeps an unstable pole {closed[np.argmax(closed.real)]:.3f}")
+    return K_aug[:, :8], K_aug[:, 8:], closed, state_poles
+
+
+def _flight_region_fit(airframe: Airframe) -> FitResult:
+    """Eq. 7-8 fitted to the plant's propeller table over the region this airframe flies in.
+
+    rpm from 4,000 to what the battery gives unloaded, advance ratio 0.35-0.95 (12-25 m/s at
+    cruise rotor speeds): the paper's quadratic form cannot follow the whole table (it misses
+    static thrust, as the paper notes), so it is fitted where the observer uses it.
+    """
+    raw = load_apc_table(airframe.propeller_table_csv)
+    rpm_max = airframe.motor.kv_rpm_per_v * airframe.battery_voltage_v
+    return fit_simplified(raw, RHO_SEA_LEVEL_KGPM3, rpm_range=(4000.0, rpm_max),
+                          j_range=(0.35, 0.95), diameter_m=airframe.propeller_diameter_m)
+
+
+def build_design(airframe: Airframe, options: DesignOptions | None = None) -> Design:
+    """Trim, linearise and design at each airspeed of the schedule."""
+    options = options or DesignOptions()
+    fit = _flight_region_fit(airframe)
+    prop = fit.prop
+    plant = WingPlant(airframe)
+    dt = 1.0 / options.imu_rate_hz
+    lo, hi = options.schedule_span
+    speeds = [options.airspeed_mps + k * options.schedule_step_mps for k in range(lo, hi + 1)]
+    points: list[PointDesign] = []
+    design_index = 0
+    for v in speeds:
+        try:
+            trim = trim_level(airframe, v, plant=plant)
+        except TrimError as exc:
+            if v == options.airspeed_mps:
+                raise
+            log.info("schedule: no trim at %.1f m/s (%s)", v, exc)
+            continue
+        if v == options.airspeed_mps:
+            design_index = len(points)
+        model = linearise(airframe, trim, plant=plant)
+        C_c = output_matrix(trim.alpha_rad, trim.u_mps)
+        K, K_i, closed, state_poles = _state_feedback(model, C_c, options)
+        G = steady_state_gain(model.A, model.B, C_c, K)
+        try:
+            obs = design_observer_point(model, options.observer_poles, options.bias_poles, dt,
+                                        prop, airframe.motor)
+        except ValueError as exc:
+            raise DesignError(f"observer at {v:.1f} m/s: {exc}") from exc
+        points.append(PointDesign(model=model, C_c=C_c, K=K, K_i=K_i, G=G,
+                                  controller_poles=closed, state_poles=state_poles,
+                                  observer=obs))
+    return Design(airframe=airframe, options=options, propeller=prop, propeller_fit=fit,
+                  points=tuple(points), design_index=design_index)
+
+
+def max_climb_slope_rad(design: Design, point: PointDesign, airspeed_mps: float) -> float:
+    """Thrust-limited climb slope: asin(margin (F_max(u) - D) / (m g)).
+
+    F_max is the fitted model's thrust at full battery voltage, D the level-flight drag (the
+    trim thrust) of the schedule point; the margin leaves thrust for control.
+    """
+    af = design.airframe
+    omega = omega_for_voltage(af.battery_voltage_v, airspeed_mps, design.propeller, af.motor)
+    f_max = simplified_thrust_n(omega, airspeed_mps, design.propeller) + point.observer.thrust_offset_n
+    excess = design.options.climb_thrust_margin * (f_max - point.model.trim.thrust_n)
+    return math.asin(max(-1.0, min(1.0, excess / (af.mass_kg * G_MPS2))))
+
+
+def stall_limit_rad(design: Design, airspeed_mps: float, phi_rad: float, approach: bool) -> float:
+    """Paper eq. 24-25: the steepest slope the lift allows, +inf when the lift is sufficient.
+
+    gamma_max = -acos(1/2 rho U^2 S Cl cos(phi) / (m g)) when that lift is below the weight,
+    with Cl = Cl_max / 1.14 in normal flight (1.3 V_s) and Cl_max / 1.05 on approach (1.1 V_s).
+    """
+    af = design.airframe
+    trim = design.nominal.model.trim
+    cl = trim.cl_max / (1.05 if approach else 1.14)
+    lift = 0.5 * RHO_SEA_LEVEL_KGPM3 * airspeed_mps**2 * af.wing_area_m2 * cl * math.cos(phi_rad)
+    ratio = lift / (af.mass_kg * G_MPS2)
+    if ratio >= 1.0:
+        return math.inf
+    return -math.acos(max(ratio, 0.0))
+
+
+def voltage_for_thrust_v(design: Design, point_thrust_offset_n: float, point_torque_offset_nm: float,
+                         thrust_n: float, airspeed_mps: float) -> tuple[float, float]:
+    """(omega, V) giving ``thrust_n`` at ``airspeed_mps``: eq. 7 solved for omega, then eq. 22,
+    with the trim offsets of the schedule point."""
+    af = design.airframe
+    omega = omega_for_thrust(thrust_n - point_thrust_offset_n, airspeed_mps, design.propeller)
+    voltage = voltage_for_omega(omega, airspeed_mps, design.propeller, af.motor)
+    voltage += af.motor.resistance_ohm * af.motor.kv_radps_per_v * point_torque_offset_nm
+    return omega, voltage

@@ -1,0 +1,57 @@
+"""The flight node's brain: observer + u/phi/gamma law, one call per IMU sample.
+
+The same object runs in the in-process harness and in the MAVLink flight node: it sees only
+IMU samples (specific force, body rates) and its own past commands, never simulator truth.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from controller.design import Design
+from controller.law import Command, Reference, UPhiGammaLaw
+from observer.luenberger import LuenbergerObserver, StateEstimate
+
+
+class FlightController:
+    """Observer (baseline eq. 27 or improved eq. 29) feeding the law of eq. 17-25."""
+
+    def __init__(self, design: Design, observer: str = "improved", integral: bool = True) -> None:
+        self.design = design
+        self.dt_s = 1.0 / design.options.imu_rate_hz
+        obs_points = [p.observer for p in design.points]
+        self.observer = LuenbergerObserver(design.airspeeds_mps, obs_points, observer,
+                                           design.propeller, design.airframe.motor, self.dt_s,
+                                           design.design_index)
+        self.law = UPhiGammaLaw(design, self.dt_s, integral=integral)
+        trim = design.nominal.model.trim
+        self.reference = Reference(trim.u_mps, 0.0, 0.0)
+        self.estimate: StateEstimate = self.observer.estimate()
+        self.last_command: Command | None = None
+        self.rejected_samples = 0
+
+    def set_reference(self, ref: Reference) -> None:
+        self.reference = ref
+
+    def step(self, accel_mps2: np.ndarray, gyro_radps: np.ndarray) -> Command:
+        """Command for the coming period from the estimate, then the observer update.
+
+        A sample with a non-finite value is not used: the last command is kept (and counted)
+        so that one corrupt sample cannot poison the observer state.
+        """
+        accel = np.asarray(accel_mps2, dtype=float)
+        gyro = np.asarray(gyro_radps, dtype=float)
+        if not (np.all(np.isfinite(accel)) and np.all(np.isfinite(gyro))):
+            self.rejected_samples += 1
+            if self.last_command is None:
+                raise ValueError("first IMU sample is not finite")
+            return self.last_command
+        cmd = self.law.step(self.estimate, self.reference)
+        self.estimate = self.observer.update(accel, gyro, cmd.elevator_rad, cmd.aileron_rad,
+                                             cmd.thrust_cmd_n, cmd.voltage_v)
+        if not all(math.isfinite(v) for v in (self.estimate.u_mps, self.estimate.theta_rad)):
+            raise FloatingPointError("observer diverged (non-finite estimate)")
+        self.last_command = cmd
+        return cmd

@@ -1,0 +1,155 @@
+"""The u/phi/gamma state-feedback law at run time (paper 000 eq. 17-25), with integral action.
+
+U = U* - K (X^ - X*) - K_i z + G (R - Y*), z' = Y^ - R (eq. 17 and 20 with an augmented design),
+then the trim offsets (eq. 21), the elevon mixing (eq. 5-6), F -> omega (eq. 7) -> V (eq. 22) and
+the saturations (eq. 23). Anti-windup by conditional integration: the integrators hold while
+any actuator is saturated, so a reference the airframe cannot reach does not wind them up.
+
+The gamma reference is clipped by the stall protection (eq. 24-25) and by the thrust-limited
+climb slope, and the clip is reported in the command.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from controller.design import (
+    Design, PointDesign, max_climb_slope_rad, stall_limit_rad, voltage_for_thrust_v,
+)
+from observer.luenberger import StateEstimate
+
+
+@dataclass(frozen=True)
+class Reference:
+    """What the pilot or the guidance asks for: airspeed along x, roll angle, climb slope."""
+
+    u_mps: float
+    phi_rad: float
+    gamma_rad: float
+
+
+@dataclass(frozen=True)
+class Command:
+    """Actuator commands for one control period, and what the law did to get them."""
+
+    delta_left_rad: float
+    delta_right_rad: float
+    voltage_v: float
+    elevator_rad: float       # after saturation, back through eq. 5-6
+    aileron_rad: float
+    thrust_cmd_n: float
+    gamma_ref_rad: float      # the reference actually flown, after the limits
+    gamma_limit_rad: float    # the tighter of the stall and climb limits
+    gamma_clipped: bool
+    saturated: bool
+
+
+@dataclass(frozen=True)
+class _LawPoint:
+    x_trim: np.ndarray   # (8,)
+    u_trim: np.ndarray   # (3,) dE*, dA*, F*
+    K: np.ndarray
+    K_i: np.ndarray
+    G: np.ndarray
+    C_c: np.ndarray
+    y_trim: np.ndarray   # (3,)
+
+
+def _law_point(p: PointDesign) -> _LawPoint:
+    t = p.model.trim
+    x = np.array([t.u_mps, t.v_mps, t.w_mps, 0.0, 0.0, 0.0, t.phi_rad, t.theta_rad])
+    return _LawPoint(x_trim=x, u_trim=np.array([t.elevator_rad, t.aileron_rad, t.thrust_n]),
+                     K=p.K, K_i=p.K_i, G=p.G, C_c=p.C_c,
+                     y_trim=np.array([t.u_mps, t.phi_rad, t.theta_rad - t.alpha_rad]))
+
+
+@dataclass(frozen=True)
+class ReferenceRates:
+    """How fast the flown reference may move towards the asked one (a guidance prefilter):
+    a step in the reference would saturate the motor and the elevons at once."""
+
+    u_mps2: float = 1.0
+    phi_radps: float = 0.5
+    gamma_radps: float = 0.1
+
+
+class UPhiGammaLaw:
+    """One ``step`` per control period; holds the integrator state."""
+
+    def __init__(self, design: Design, dt_s: float, integral: bool = True) -> None:
+        self.design = design
+        self.dt_s = dt_s
+        self.integral = integral
+        self._speeds = design.airspeeds_mps
+        self._points = [_law_point(p) for p in design.points]
+        self._design_points = design.points
+        self.z = np.zeros(3)
+        self._sigma = math.nan
+        self._cur: tuple[_LawPoint, PointDesign] | None = None
+        self.approach = False
+        self.rates = ReferenceRates()
+        self._flown: np.ndarray | None = None
+
+    def _prefilter(self, r: np.ndarray, y: np.ndarray) -> np.ndarray:
+        if self._flown is None:  # start from where the aircraft is
+            self._flown = y.copy()
+        step = np.array([self.rates.u_mps2, self.rates.phi_radps, self.rates.gamma_radps]) * self.dt_s
+        self._flown = self._flown + np.clip(r - self._flown, -step, step)
+        return self._flown
+
+    def _point(self, airspeed_mps: float) -> tuple[_LawPoint, PointDesign]:
+        sigma = min(max(airspeed_mps, self._speeds[0]), self._speeds[-1])
+        if self._cur is not None and abs(sigma - self._sigma) < 0.05:
+            return self._cur
+        self._sigma = sigma
+        i = int(np.clip(np.searchsorted(self._speeds, sigma) - 1, 0, max(len(self._speeds) - 2, 0)))
+        if len(self._points) == 1:
+            self._cur = (self._points[0], self._design_points[0])
+            return self._cur
+        w = (sigma - self._speeds[i]) / (self._speeds[i + 1] - self._speeds[i])
+        a, b = self._points[i], self._points[i + 1]
+        mixed = _LawPoint(**{n: (1 - w) * getattr(a, n) + w * getattr(b, n)
+                             for n in _LawPoint.__dataclass_fields__})
+        self._cur = (mixed, self._design_points[i if w < 0.5 else i + 1])
+        return self._cur
+
+    def gamma_limit_rad(self, airspeed_mps: float, ref: Reference) -> float:
+        """The tighter of the stall protection (eq. 25) and the thrust-limited climb."""
+        _, dp = self._point(ref.u_mps)
+        climb = max_climb_slope_rad(self.design, dp, ref.u_mps)
+        stall = stall_limit_rad(self.design, airspeed_mps, ref.phi_rad, self.approach)
+        return min(climb, stall)
+
+    def step(self, est: StateEstimate, ref: Reference) -> Command:
+        af = self.design.airframe
+        lp, dp = self._point(est.u_mps)
+        x = np.array([est.u_mps, est.v_mps, est.w_mps, est.p_radps, est.q_radps, est.r_radps,
+                      est.phi_rad, est.theta_rad])
+        limit = self.gamma_limit_rad(est.u_mps, ref)
+        gamma_ref = min(ref.gamma_rad, limit)
+        dx = x - lp.x_trim
+        y = lp.y_trim + lp.C_c @ dx
+        r = self._prefilter(np.array([ref.u_mps, ref.phi_rad, gamma_ref]), y)
+        du = -lp.K @ dx + lp.G @ (r - lp.y_trim)
+        if self.integral:
+            du -= lp.K_i @ self.z
+        de, da, thrust = lp.u_trim + du
+        u_air = max(est.u_mps, 1.0)
+        thrust = max(thrust, 0.0)
+        _, voltage = voltage_for_thrust_v(self.design, dp.observer.thrust_offset_n,
+                                          dp.observer.torque_offset_nm, thrust, u_air)
+        v_batt = af.battery_voltage_v
+        left, right = de - da, de + da                     # eq. 5-6
+        emax = af.elevon_max_rad
+        saturated = not (0.0 < voltage < v_batt) or max(abs(left), abs(right)) >= emax
+        voltage = min(max(voltage, 0.0), v_batt)           # eq. 23
+        left, right = min(max(left, -emax), emax), min(max(right, -emax), emax)
+        if self.integral and not saturated:
+            self.z += (y - r) * self.dt_s
+        return Command(delta_left_rad=left, delta_right_rad=right, voltage_v=voltage,
+                       elevator_rad=0.5 * (left + right), aileron_rad=0.5 * (right - left),
+                       thrust_cmd_n=thrust, gamma_ref_rad=gamma_ref, gamma_limit_rad=limit,
+                       gamma_clipped=gamma_ref < ref.gamma_rad, saturated=saturated)
