@@ -144,28 +144,60 @@ def steady_state_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, K: np.ndarray
     return -np.linalg.inv(C @ np.linalg.solve(A - B @ K, B))
 
 
-def _state_feedback(model: LinearModel, C_c: np.ndarray, options: DesignOptions
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    A, B = model.A, model.B
-    A_aug = np.block([[A, np.zeros((8, 3))], [C_c, np.zeros((3, 3))]])
-    B_aug = np.vstack([B, np.zeros((3, 3))])
+LON_STATES, LON_INPUTS, LON_OUTPUTS = (0, 2, 4, 7), (0, 2), (0, 2)
+LAT_STATES, LAT_INPUTS, LAT_OUTPUTS = (1, 3, 5, 6), (1,), (1,)
+
+
+def _block_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, integrator_poles: list[float],
+                options: DesignOptions, index: tuple[tuple[int, ...], tuple[int, ...], tuple[int, ...]]
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Augmented gain [K, K_i] of one subsystem (its states, then integrators of its outputs);
+    ``index`` = (states, inputs, outputs) of the subsystem in the full model, for the weights."""
+    n, m, k = A.shape[0], B.shape[1], C.shape[0]
+    A_aug = np.block([[A, np.zeros((n, k))], [C, np.zeros((k, k))]])
+    B_aug = np.vstack([B, np.zeros((k, m))])
     if options.method == "poles":
-        state_poles = paper_pole_rule(np.linalg.eigvals(A), options.min_real_part)
-        poles = np.concatenate([state_poles, np.array(options.integrator_poles, dtype=complex)])
+        poles = np.concatenate([paper_pole_rule(np.linalg.eigvals(A), options.min_real_part),
+                                np.array(integrator_poles, dtype=complex)])
         try:
-            K_aug = control.place(A_aug, B_aug, poles)
+            K_aug = np.asarray(control.place(A_aug, B_aug, poles))
         except (ValueError, np.linalg.LinAlgError) as exc:
             raise DesignError(f"pole placement failed: {exc}") from exc
     else:
-        q = np.concatenate([options.lqr_state_max, options.lqr_integral_max]) ** -2.0
-        r = np.array(options.lqr_input_max) ** -2.0
-        K_aug, _, _ = control.lqr(A_aug, B_aug, np.diag(q), np.diag(r))
-        K_aug = np.asarray(K_aug)
-        state_poles = np.linalg.eigvals(A - B @ K_aug[:, :8])
-    closed = np.linalg.eigvals(A_aug - B_aug @ K_aug)
+        states, inputs, outputs = index
+        q = np.concatenate([np.asarray(options.lqr_state_max)[list(states)],
+                            np.asarray(options.lqr_integral_max)[list(outputs)]]) ** -2.0
+        r = np.asarray(options.lqr_input_max)[list(inputs)] ** -2.0
+        K_aug = np.asarray(control.lqr(A_aug, B_aug, np.diag(q), np.diag(r))[0])
+    return K_aug[:, :n], K_aug[:, n:]
+
+
+def _state_feedback(model: LinearModel, C_c: np.ndarray, options: DesignOptions
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """K (3x8) and K_i (3x3), designed on the longitudinal and lateral subsystems apart.
+
+    Designing on the full coupled model lets the placement lean on couplings too weak to
+    trust (the propeller torque rolling the wing, the elevator steering the yaw rate): the
+    gains come out large and a bank command first rolls the wrong way. The longitudinal
+    (u, w, q, theta; dE, F; u, gamma) and lateral (v, p, r, phi; dA; phi) subsystems are
+    designed apart, each by the paper's rule (or LQR); the coupled closed loop is checked.
+    """
+    A, B = model.A, model.B
+    K = np.zeros((3, 8))
+    K_i = np.zeros((3, 3))
+    blocks = ((LON_STATES, LON_INPUTS, LON_OUTPUTS, list(options.integrator_poles[::2])),
+              (LAT_STATES, LAT_INPUTS, LAT_OUTPUTS, [options.integrator_poles[1]]))
+    for states, inputs, outputs, ipoles in blocks:
+        k, ki = _block_gain(A[np.ix_(states, states)], B[np.ix_(states, inputs)],
+                            C_c[np.ix_(outputs, states)], ipoles, options, (states, inputs, outputs))
+        K[np.ix_(inputs, states)] = k
+        K_i[np.ix_(inputs, outputs)] = ki
+    A_aug = np.block([[A, np.zeros((8, 3))], [C_c, np.zeros((3, 3))]])
+    B_aug = np.vstack([B, np.zeros((3, 3))])
+    closed = np.linalg.eigvals(A_aug - B_aug @ np.hstack([K, K_i]))
     if np.max(closed.real) >= 0.0:
         raise DesignError(f"the closed loop keeps an unstable pole {closed[np.argmax(closed.real)]:.3f}")
-    return K_aug[:, :8], K_aug[:, 8:], closed, state_poles
+    return K, K_i, closed, np.linalg.eigvals(A - B @ K)
 
 
 def _flight_region_fit(airframe: Airframe) -> FitResult:
