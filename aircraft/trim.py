@@ -165,8 +165,8 @@ def trim_level(airframe: Airframe, airspeed_mps: float = 15.0, altitude_m: float
         raise TrimError(f"airspeed must be a positive number, got {airspeed_mps}")
     plant = plant or WingPlant(airframe)
     table = plant.table
-    rho = plant.fdm["atmosphere/rho-slugs_ft3"] * 515.378818
     cl_max, alpha_stall = stall_properties(plant, airspeed_mps, altitude_m)
+    rho = plant.fdm["atmosphere/rho-slugs_ft3"] * 515.378818  # at the flight altitude now
     weight_n = airframe.mass_kg * G_MPS2
     stall_speed = math.sqrt(2.0 * weight_n / (rho * airframe.wing_area_m2 * cl_max))
     if airspeed_mps <= stall_speed:
@@ -241,7 +241,8 @@ def linearise(airframe: Airframe, trim: TrimPoint, plant: WingPlant | None = Non
     (paper eq. 9 and the remark after eq. 16), a_Q/F being the table's slope at trim.
     """
     plant = plant or WingPlant(airframe)
-    rho = plant.fdm["atmosphere/rho-slugs_ft3"] * 515.378818
+    plant.evaluate(trim.condition())
+    rho = plant.fdm["atmosphere/rho-slugs_ft3"] * 515.378818  # at the trim altitude
     table = plant.table
     h_omega = 1e-3 * trim.omega_radps
     f_hi, q_hi = table.thrust_torque(trim.omega_radps + h_omega, trim.u_mps, rho)
