@@ -194,6 +194,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:  # output piped into a pager that closed (``| head``)
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":
