@@ -25,8 +25,7 @@ from aircraft.airframe import Airframe, G_MPS2, RHO_SEA_LEVEL_KGPM3
 from aircraft.plant import WingPlant
 from aircraft.propulsion import (
     FitResult, SimplifiedPropeller, fit_simplified, load_apc_table, omega_for_thrust,
-    omega_for_voltage,
-    simplified_thrust_n, simplified_torque_nm, voltage_for_omega,
+    omega_for_voltage, simplified_thrust_n, voltage_for_omega,
 )
 from aircraft.trim import LinearModel, TrimError, linearise, trim_level
 from observer.luenberger import ObserverPoint, design_observer_point

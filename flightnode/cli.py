@@ -16,9 +16,8 @@ from collections.abc import Callable, Sequence
 from aircraft.airframe import AirframeError, load_airframe
 from aircraft.trim import TrimError, ctrb_rank, linearise, name_modes, obsv_rank, trim_level
 from controller.design import DesignError, DesignOptions, build_design
-
-EXIT_USAGE = 2
-
+from flightnode.args import EXIT_USAGE, positive_float
+from flightnode.mavlink_cli import add_subcommands
 
 class UsageError(ValueError):
     """A bad option value the user can fix."""
@@ -31,19 +30,9 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
 
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (math.isfinite(value) and value > 0.0):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a positive number")
-    return value
-
-
 def _add_airframe(p: argparse.ArgumentParser) -> None:
     p.add_argument("--airframe", default="wing", help="airframe folder under aircraft/ (default wing)")
-    p.add_argument("--airspeed", type=_positive_float, default=15.0, metavar="M_S",
+    p.add_argument("--airspeed", type=positive_float, default=15.0, metavar="M_S",
                    help="design (trim) airspeed, m/s (default 15)")
 
 
@@ -175,6 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="slowest allowed closed-loop real part, 1/s (default 1)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_design)
+    add_subcommands(sub)
     return parser
 
 

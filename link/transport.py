@@ -420,3 +420,26 @@ class UdpEndpoint:
 def _address_text(address: tuple) -> str:
     host, port = address[0], address[1]
     return f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
+
+
+def wait_messages(conn: HilConnection, parser: FrameParser, timeout_s: float, spin_s: float) -> list:
+    """Good messages: poll without blocking for up to ``spin_s``, then block up to ``timeout_s``.
+
+    In lockstep the answer usually comes within a few hundred microseconds; a blocking wait
+    lets the (virtual) CPU idle and the wake-up costs more than the answer (measured on this
+    2-core VM: ~630 us per tick blocking, see scripts/bench.py).  Spinning keeps it awake.
+    """
+    if spin_s > 0.0:
+        clock = time.monotonic
+        end = clock() + min(spin_s, timeout_s)
+        poll = conn.poll
+        while True:
+            msgs = poll(parser)
+            if msgs:
+                return msgs
+            if clock() >= end:
+                break
+        timeout_s -= spin_s
+        if timeout_s <= 0.0:
+            raise LinkTimeout(f"a MAVLink message from {conn.peer}", spin_s)
+    return conn.recv_messages(parser, timeout_s)

@@ -1,0 +1,309 @@
+"""The flight node process: IMU in over MAVLink, elevon and motor-voltage commands out.
+
+It connects to the plant's HIL server (retrying, so either process may start first), says
+HEARTBEAT, then answers every HIL_SENSOR with one HIL_ACTUATOR_CONTROLS computed by
+:class:`FlightController` from that sample alone.  HIL_GPS is kept for the ground-station
+position display only; HIL_STATE_QUATERNION (truth) is ignored.  References follow a
+scenario's schedule on simulated time, read from ``time_usec``.
+
+The plant ends a normal run with a HEARTBEAT in MAV_STATE_POWEROFF; a link that closes or
+goes silent without it is a plant failure and the node exits with EXIT_LINK_FAILURE.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import math
+import resource
+import signal
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from aircraft.airframe import load_airframe
+from aircraft.plant import HOME_ALT_M
+from controller.design import DesignOptions, build_design
+from controller.flight_controller import FlightController
+from controller.scenarios import SCENARIOS
+from link.hil import (
+    HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP,
+    MAV_MODE_FLAG_SAFETY_ARMED,
+    MSG_ID_HEARTBEAT,
+    MSG_ID_HIL_GPS,
+    MSG_ID_HIL_SENSOR,
+    UPDATED_ACCEL,
+    UPDATED_GYRO,
+    pack_heartbeat,
+)
+from link.mav import FrameParser, new_mavlink, pack_message
+from link.tlog import TlogWriter
+from link.transport import (
+    LinkTimeout, PeerClosed, UdpEndpoint, connect_with_retry, parse_endpoint,
+    wait_messages,
+)
+
+log = logging.getLogger(__name__)
+
+EXIT_OK = 0
+EXIT_NODE_ERROR = 1
+EXIT_LINK_FAILURE = 3
+
+NODE_SYSTEM_ID = 1
+NODE_COMPONENT_ID = 1            # MAV_COMP_ID_AUTOPILOT1: what a ground station looks for
+PLANT_SYSTEM_ID = 1
+MAV_STATE_ACTIVE = mavlink2.MAV_STATE_ACTIVE
+MAV_STATE_POWEROFF = mavlink2.MAV_STATE_POWEROFF
+ARMED_MODE = MAV_MODE_FLAG_SAFETY_ARMED | mavlink2.MAV_MODE_FLAG_HIL_ENABLED
+
+
+@dataclass(frozen=True)
+class NodeOptions:
+    airframe: str = "wing"
+    airspeed_mps: float = 15.0
+    method: str = "poles"
+    observer: str = "improved"
+    scenario: str | None = None              # None: hold the design references
+    hil: str = "tcp:127.0.0.1:4560"
+    gcs: str | None = "udp:127.0.0.1:14550"
+    timeout_s: float = 3.0                   # wall-clock wait for each HIL_SENSOR
+    connect_timeout_s: float = 60.0
+    telemetry_rate_hz: float = 4.0           # GCS messages, wall clock
+    tlog: str | None = None
+    plant_system_id: int = PLANT_SYSTEM_ID
+    status_interval_s: float | None = None
+    spin_s: float = 0.002                    # poll this long before blocking (lockstep latency)
+
+    def __post_init__(self) -> None:
+        if self.scenario is not None and self.scenario not in SCENARIOS:
+            raise ValueError(f"scenario {self.scenario!r}: one of {', '.join(SCENARIOS)}")
+        if parse_endpoint(self.hil).scheme != "tcp":
+            raise ValueError(f"the HIL link is TCP (lockstep), got {self.hil!r}")
+        if self.gcs is not None and parse_endpoint(self.gcs).scheme != "udp":
+            raise ValueError(f"the ground-station link is UDP, got {self.gcs!r}")
+        if not (math.isfinite(self.timeout_s) and self.timeout_s > 0.0):
+            raise ValueError(f"timeout must be a positive number of seconds, got {self.timeout_s}")
+
+
+@dataclass
+class NodeResult:
+    exit_code: int
+    reason: str
+    samples: int = 0
+    sim_time_s: float = 0.0
+    rejected_samples: int = 0
+    stats: dict = dataclasses.field(default_factory=dict)
+    peak_rss_mb: float = 0.0
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+class Stop(Exception):
+    """SIGTERM/SIGINT."""
+
+
+def _raise_stop(signum: int, _frame: object) -> None:
+    raise Stop(signal.Signals(signum).name)
+
+
+class FlightNode:
+    def __init__(self, options: NodeOptions, status: Callable[[str], None] | None = None) -> None:
+        self.options = options
+        self._status = status
+        airframe = load_airframe(options.airframe)
+        design = build_design(airframe, DesignOptions(method=options.method,
+                                                      airspeed_mps=options.airspeed_mps))
+        self.controller = FlightController(design, observer=options.observer)
+        self.trim_u_mps = design.nominal.model.trim.u_mps
+        self.scenario = SCENARIOS[options.scenario] if options.scenario else None
+        self.elevon_max_rad = airframe.elevon_max_rad
+        self.battery_voltage_v = airframe.battery_voltage_v
+        self.mav = new_mavlink(NODE_SYSTEM_ID, NODE_COMPONENT_ID)
+        self.parser = FrameParser(options.plant_system_id, name="node HIL link")
+        self.gcs_parser = FrameParser(None, name="node GCS link")
+        self.samples = 0
+        self.sim_time_s = 0.0
+        self.gps = None          # last HIL_GPS: navigation display only
+        self.last_voltage_v = 0.0
+        self._controls = [0.0] * 16
+
+    def run(self) -> NodeResult:
+        opts = self.options
+        hil = parse_endpoint(opts.hil)
+        previous = {s: signal.signal(s, _raise_stop) for s in (signal.SIGTERM, signal.SIGINT)}
+        tlog = TlogWriter(opts.tlog) if opts.tlog else None
+        gcs = None
+        conn = None
+        try:
+            if opts.gcs:
+                g = parse_endpoint(opts.gcs)
+                gcs = UdpEndpoint(g.host, g.port)
+            conn = connect_with_retry(hil.host, hil.port, timeout_s=opts.connect_timeout_s)
+            hb = pack_heartbeat(self.mav, mavlink2.MAV_TYPE_FIXED_WING, mavlink2.MAV_AUTOPILOT_GENERIC,
+                                ARMED_MODE, 0, MAV_STATE_ACTIVE)
+            conn.send(hb)
+            if tlog:
+                tlog.write(hb, _now_usec())
+            code, reason = self._loop(conn, gcs, tlog)
+        except Stop as exc:
+            code, reason = EXIT_OK, f"stopped by {exc}"
+        except LinkTimeout as exc:
+            if conn is None:
+                code, reason = EXIT_LINK_FAILURE, f"no plant to connect to: {exc}"
+            else:
+                code, reason = EXIT_LINK_FAILURE, f"plant went silent at t={self.sim_time_s:.3f} s: {exc}"
+        except PeerClosed as exc:
+            code, reason = EXIT_LINK_FAILURE, f"plant died at t={self.sim_time_s:.3f} s: {exc}"
+        except OSError as exc:  # e.g. an unreachable or malformed HIL address
+            code, reason = EXIT_LINK_FAILURE, f"HIL link to {opts.hil} failed: {exc}"
+        except FloatingPointError as exc:
+            code, reason = EXIT_NODE_ERROR, f"controller failed at t={self.sim_time_s:.3f} s: {exc}"
+            self._send_disarmed(conn, tlog)
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+            for closable in (conn, gcs, tlog):
+                if closable is not None:
+                    closable.close()
+        if code == EXIT_OK:
+            log.info("node: %s", reason)
+        else:
+            log.error("node: %s", reason)
+        return NodeResult(code, reason, self.samples, self.sim_time_s, self.controller.rejected_samples,
+                          dataclasses.asdict(self.parser.stats),
+                          resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
+
+    def _send_disarmed(self, conn, tlog) -> None:
+        if conn is None or conn.closed:
+            return
+        msg = self.mav.hil_actuator_controls_encode(int(self.sim_time_s * 1e6), [0.0] * 16, 0,
+                                                    HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP)
+        try:
+            conn.send(pack_message(self.mav, msg))
+        except (LinkTimeout, PeerClosed):
+            pass
+
+    def _loop(self, conn, gcs: UdpEndpoint | None, tlog: TlogWriter | None) -> tuple[int, str]:
+        opts = self.options
+        parser = self.parser
+        timeout_s = opts.connect_timeout_s  # the first sample may take the plant's start-up
+        telemetry_every_s = 1.0 / opts.telemetry_rate_hz
+        next_telemetry = time.monotonic()
+        next_heartbeat = next_telemetry
+        next_status = next_telemetry if self._status and opts.status_interval_s else math.inf
+        respond = self._respond
+        spin_s = opts.spin_s
+        while True:
+            msgs = wait_messages(conn, parser, timeout_s, spin_s)
+            timeout_s = opts.timeout_s
+            for m in msgs:
+                mid = m.get_msgId()
+                if tlog:
+                    tlog.write(m, _now_usec())
+                if mid == MSG_ID_HIL_SENSOR:
+                    frame = respond(m)
+                    conn.send(frame)
+                    if tlog:
+                        tlog.write(frame, _now_usec())
+                elif mid == MSG_ID_HIL_GPS:
+                    self.gps = m
+                elif mid == MSG_ID_HEARTBEAT and m.system_status == MAV_STATE_POWEROFF:
+                    return EXIT_OK, f"the plant ended the run at t={self.sim_time_s:.3f} s"
+            now = time.monotonic()
+            if gcs is not None and now >= next_telemetry:
+                next_telemetry = now + telemetry_every_s
+                frames = self._telemetry(now >= next_heartbeat)
+                if now >= next_heartbeat:
+                    next_heartbeat = now + 1.0
+                gcs.send(frames)
+                if tlog:
+                    for f in _split_frames(frames):
+                        tlog.write(f, _now_usec())
+                for m in gcs.poll(self.gcs_parser):  # the full GCS link is a later issue
+                    if tlog:
+                        tlog.write(m, _now_usec())
+            if now >= next_status:
+                next_status = now + opts.status_interval_s
+                e = self.controller.estimate
+                self._status(json.dumps({"t_s": round(self.sim_time_s, 3),
+                                         "airspeed_est_mps": round(e.airspeed_mps, 2),
+                                         "mode": "armed", "samples": self.samples}))
+
+    def _respond(self, m) -> bytes:
+        """HIL_ACTUATOR_CONTROLS answering one HIL_SENSOR."""
+        t_usec = m.time_usec
+        self.sim_time_s = t_s = t_usec * 1e-6
+        ctl = self.controller
+        if self.scenario is not None:
+            ctl.set_reference(self.scenario.reference(t_s, self.trim_u_mps))
+        if m.fields_updated & (UPDATED_ACCEL | UPDATED_GYRO) == UPDATED_ACCEL | UPDATED_GYRO:
+            try:
+                cmd = ctl.step((m.xacc, m.yacc, m.zacc), (m.xgyro, m.ygyro, m.zgyro))
+            except ValueError:  # a non-finite first sample: nothing to hold yet
+                cmd = None
+        else:  # no new IMU data in this frame: hold the last command
+            cmd = ctl.last_command
+        self.samples += 1
+        c = self._controls
+        if cmd is None:
+            mode = 0  # nothing computed yet: disarmed (0 V, neutral)
+            c[0] = c[1] = c[2] = 0.0
+        else:
+            mode = ARMED_MODE
+            emax = self.elevon_max_rad
+            c[0] = min(max(cmd.delta_left_rad / emax, -1.0), 1.0)
+            c[1] = min(max(cmd.delta_right_rad / emax, -1.0), 1.0)
+            c[2] = min(max(cmd.voltage_v / self.battery_voltage_v, 0.0), 1.0)
+            self.last_voltage_v = cmd.voltage_v
+        msg = self.mav.hil_actuator_controls_encode(t_usec, c, mode, HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP)
+        return pack_message(self.mav, msg)
+
+    def _telemetry(self, heartbeat: bool) -> bytes:
+        """HEARTBEAT (1 Hz), ATTITUDE, GLOBAL_POSITION_INT, VFR_HUD for the ground station."""
+        mav = self.mav
+        e = self.controller.estimate
+        boot_ms = int(self.sim_time_s * 1000) & 0xFFFFFFFF
+        out = b""
+        if heartbeat:
+            out += pack_heartbeat(mav, mavlink2.MAV_TYPE_FIXED_WING, mavlink2.MAV_AUTOPILOT_GENERIC,
+                                  ARMED_MODE, 0, MAV_STATE_ACTIVE)
+        g = self.gps
+        heading_deg = 0.0
+        if g is not None and g.vel > 100:  # course is meaningless below 1 m/s
+            heading_deg = g.cog * 0.01
+        yaw = math.radians(heading_deg)
+        yaw = yaw - 2 * math.pi if yaw > math.pi else yaw
+        out += pack_message(mav, mav.attitude_encode(boot_ms, e.phi_rad, e.theta_rad, yaw,
+                                                     e.p_radps, e.q_radps, e.r_radps))
+        if g is not None:
+            alt_mm = g.alt
+            home_mm = int(HOME_ALT_M * 1000)
+            out += pack_message(mav, mav.global_position_int_encode(
+                boot_ms, g.lat, g.lon, alt_mm, alt_mm - home_mm, g.vn, g.ve, g.vd,
+                int(heading_deg * 100) % 36000))
+            groundspeed, alt_m, climb = g.vel * 0.01, alt_mm * 1e-3, -g.vd * 0.01
+        else:
+            groundspeed, alt_m, climb = 0.0, 0.0, 0.0
+        throttle = int(round(100.0 * self.last_voltage_v / self.battery_voltage_v))
+        out += pack_message(mav, mav.vfr_hud_encode(e.airspeed_mps, groundspeed, int(heading_deg) % 360,
+                                                    min(max(throttle, 0), 100), alt_m, climb))
+        return out
+
+
+def _now_usec() -> int:
+    return int(time.time() * 1e6)
+
+
+def _split_frames(data: bytes) -> list[bytes]:
+    """Frames of a concatenation we packed ourselves (MAVLink 2, unsigned)."""
+    out = []
+    i = 0
+    while i < len(data):
+        n = 12 + data[i + 1]
+        out.append(data[i:i + n])
+        i += n
+    return out

@@ -1,0 +1,207 @@
+"""``flightnode plant | node | sitl | bench``: the MAVLink SITL commands.
+
+``add_subcommands(subparsers)`` registers them on the main parser of ``flightnode.cli``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+from flightnode.args import EXIT_USAGE, positive_float
+
+
+def _vector3(text: str) -> tuple[float, float, float]:
+    parts = text.split(",")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected N,E,D in m/s") from None
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected three finite numbers N,E,D in m/s")
+    return values  # type: ignore[return-value]
+
+
+def _endpoint(scheme: str):
+    def parse(text: str) -> str:
+        from sitl.plant_process import parse_listen_endpoint
+        try:
+            ep = parse_listen_endpoint(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+        if ep.scheme != scheme:
+            raise argparse.ArgumentTypeError(f"{text!r}: expected {scheme}:HOST:PORT")
+        return text
+    return parse
+
+
+def _scenario(text: str) -> str:
+    from controller.scenarios import SCENARIOS
+    if text not in SCENARIOS:
+        raise argparse.ArgumentTypeError(f"scenario {text!r}: one of {', '.join(SCENARIOS)}")
+    return text
+
+
+def _turbulence(text: str) -> str:
+    levels = ("none", "light", "moderate", "severe")
+    if text not in levels:
+        raise argparse.ArgumentTypeError(f"turbulence {text!r}: one of {', '.join(levels)}")
+    return text
+
+
+def _add_common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--airframe", default="wing", help="airframe folder under aircraft/ (default wing)")
+    p.add_argument("--airspeed", type=positive_float, default=15.0, metavar="M_S",
+                   help="design/trim airspeed, m/s (default 15)")
+    p.add_argument("--hil", type=_endpoint("tcp"), default="tcp:127.0.0.1:4560",
+                   help="HIL link endpoint (default tcp:127.0.0.1:4560; port 0 = any free port)")
+    p.add_argument("--timeout", type=positive_float, default=3.0, metavar="S",
+                   help="wall-clock seconds to wait for each message of the peer (default 3)")
+    p.add_argument("--connect-timeout", type=positive_float, default=60.0, metavar="S",
+                   help="wall-clock seconds to wait for the peer at start-up (default 60)")
+    p.add_argument("--status", type=positive_float, default=None, metavar="S",
+                   help="print a STATUS {json} line every S wall seconds (for the session)")
+    p.add_argument("--spin", type=float, default=0.002, metavar="S",
+                   help="lockstep: poll the link this long before a blocking wait (default 0.002; "
+                        "0 saves CPU, costs latency)")
+    p.add_argument("--json", action="store_true", help="print the result as one JSON line")
+
+
+def _add_world(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--imu-rate", type=positive_float, default=250.0, metavar="HZ", help="IMU rate (default 250)")
+    p.add_argument("--physics-rate", type=positive_float, default=1000.0, metavar="HZ",
+                   help="physics rate, a multiple of the IMU rate (default 1000)")
+    pace = p.add_mutually_exclusive_group()
+    pace.add_argument("--lockstep", action="store_true", help="step only on each command (default)")
+    pace.add_argument("--speed", type=positive_float, default=None, metavar="FACTOR",
+                      help="free-running at FACTOR x real time instead of lockstep")
+    p.add_argument("--wind", type=_vector3, default=None, metavar="N,E,D", help="steady wind, m/s NED")
+    p.add_argument("--turbulence", type=_turbulence, default=None,
+                   help="none, light, moderate or severe (Dryden)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sensor and turbulence models")
+    p.add_argument("--duration", type=positive_float, default=None, metavar="S",
+                   help="simulated seconds, then end the run (default: until stopped)")
+    p.add_argument("--scenario", type=_scenario, default=None,
+                   help="scenario whose initial state and atmosphere the plant applies")
+    p.add_argument("--record", default=None, metavar="FILE", help="truth per tick to FILE (.npz or .csv)")
+
+
+def _world_options(args: argparse.Namespace):
+    from controller.scenarios import SCENARIOS
+    from sitl.plant_process import WorldOptions
+    sc = SCENARIOS[args.scenario] if args.scenario else None
+    wind = args.wind if args.wind is not None else (sc.wind_ned_mps if sc else (0.0, 0.0, 0.0))
+    turb = args.turbulence if args.turbulence is not None else (sc.turbulence if sc else "none")
+    return WorldOptions(airframe=args.airframe, airspeed_mps=args.airspeed, imu_rate_hz=args.imu_rate,
+                        physics_rate_hz=args.physics_rate, wind_ned_mps=wind, turbulence=turb,
+                        seed=args.seed, initial_deviation=sc.initial_deviation if sc else (0.0,) * 8)
+
+
+def _say(text: str, stream=sys.stdout) -> None:
+    print(text, file=stream, flush=True)
+
+
+def cmd_plant(args: argparse.Namespace) -> int:
+    from sitl.plant_process import PlantOptions, PlantProcess
+    try:
+        opts = PlantOptions(world=_world_options(args), hil=args.hil, speed=args.speed,
+                            duration_s=args.duration, timeout_s=args.timeout,
+                            connect_timeout_s=args.connect_timeout, record=args.record,
+                            status_interval_s=args.status, spin_s=max(args.spin, 0.0),
+                            on_listening=lambda where: _say(f"plant: HIL server listening on {where}"))
+    except ValueError as exc:
+        _say(f"flightnode plant: error: {exc}", sys.stderr)
+        return EXIT_USAGE
+    result = PlantProcess(opts, status=lambda s: _say("STATUS " + s)).run()
+    stats = ", ".join(f"{k} {v}" for k, v in result.stats.items())
+    _say(f"plant: {result.reason}", sys.stderr if result.exit_code else sys.stdout)
+    _say(f"plant: {result.sim_time_s:.2f} s simulated in {result.wall_time_s:.2f} s "
+         f"({result.realtime_factor:.1f}x real time); HIL link: {stats}")
+    if args.speed is not None and result.max_lag_s > 0.05 * args.speed:
+        _say(f"plant: could not keep up with {args.speed:g}x real time: up to {result.max_lag_s:.2f} s "
+             f"of simulated time behind (achieved {result.realtime_factor:.1f}x)", sys.stderr)
+    if args.json:
+        _say("RESULT " + json.dumps(result.as_dict()))
+    return result.exit_code
+
+
+def cmd_node(args: argparse.Namespace) -> int:
+    from controller.node import FlightNode, NodeOptions
+    try:
+        opts = NodeOptions(airframe=args.airframe, airspeed_mps=args.airspeed, method=args.method,
+                           observer=args.observer, scenario=args.scenario, hil=args.hil,
+                           gcs=None if args.gcs == "none" else args.gcs, timeout_s=args.timeout,
+                           connect_timeout_s=args.connect_timeout, tlog=args.log,
+                           status_interval_s=args.status, spin_s=max(args.spin, 0.0))
+    except ValueError as exc:
+        _say(f"flightnode node: error: {exc}", sys.stderr)
+        return EXIT_USAGE
+    node = FlightNode(opts, status=lambda s: _say("STATUS " + s))
+    if opts.gcs:
+        _say(f"node: telemetry to {opts.gcs}")
+    result = node.run()
+    _say(f"node: {result.reason}", sys.stderr if result.exit_code else sys.stdout)
+    _say(f"node: answered {result.samples} HIL_SENSOR, {result.rejected_samples} non-finite samples held; "
+         "HIL link: " + ", ".join(f"{k} {v}" for k, v in result.stats.items()))
+    if args.json:
+        _say("RESULT " + json.dumps(result.as_dict()))
+    return result.exit_code
+
+
+def cmd_sitl(args: argparse.Namespace) -> int:
+    from sitl.session import SessionOptions, run_session
+    opts = SessionOptions(airframe=args.airframe, airspeed_mps=args.airspeed, hil=args.hil,
+                          gcs=args.gcs, scenario=args.scenario, duration_s=args.duration,
+                          speed=None if args.lockstep else args.speed, wind=args.wind, turbulence=args.turbulence, seed=args.seed,
+                          tlog=args.log, record=args.record, timeout_s=args.timeout)
+    return run_session(opts)
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from scripts.bench import main as bench_main
+    argv = ["--duration", str(args.duration), "--repeat", str(args.repeat)] + (["--json"] if args.json else [])
+    return bench_main(argv)
+
+
+def add_subcommands(sub: argparse._SubParsersAction) -> None:
+    """Register plant, node, sitl and bench on the ``flightnode`` sub-parsers."""
+    p = sub.add_parser("plant", help="the JSBSim plant process (HIL server, lockstep)")
+    _add_common(p)
+    _add_world(p)
+    p.set_defaults(func=cmd_plant)
+
+    p = sub.add_parser("node", help="the flight node process (observer + control law over MAVLink)")
+    _add_common(p)
+    p.add_argument("--scenario", type=_scenario, default=None, help="follow this scenario's references")
+    p.add_argument("--method", choices=("poles", "lqr"), default="poles", help="design method")
+    p.add_argument("--observer", choices=("improved", "baseline"), default="improved")
+    p.add_argument("--gcs", default="udp:127.0.0.1:14550",
+                   help="ground-station endpoint (default udp:127.0.0.1:14550; 'none' to disable)")
+    p.add_argument("--log", default=None, metavar="FILE.tlog", help="record every MAVLink message both ways")
+    p.set_defaults(func=cmd_node)
+
+    p = sub.add_parser("sitl", help="plant + flight node, a ground station can connect")
+    p.add_argument("--airframe", default="wing")
+    p.add_argument("--airspeed", type=positive_float, default=15.0, metavar="M_S")
+    p.add_argument("--hil", type=_endpoint("tcp"), default="tcp:127.0.0.1:4560")
+    p.add_argument("--gcs", type=_endpoint("udp"), default="udp:127.0.0.1:14550")
+    p.add_argument("--scenario", type=_scenario, default=None)
+    p.add_argument("--duration", type=positive_float, default=None, metavar="S", help="simulated seconds")
+    p.add_argument("--speed", type=positive_float, default=1.0, metavar="FACTOR",
+                   help="free-running speed factor (default 1 = real time)")
+    p.add_argument("--lockstep", action="store_true", help="run lockstep as fast as possible instead")
+    p.add_argument("--wind", type=_vector3, default=None, metavar="N,E,D")
+    p.add_argument("--turbulence", type=_turbulence, default=None)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--log", default=None, metavar="FILE.tlog")
+    p.add_argument("--record", default=None, metavar="FILE")
+    p.add_argument("--timeout", type=positive_float, default=3.0, metavar="S")
+    p.set_defaults(func=cmd_sitl)
+
+    p = sub.add_parser("bench", help="real-time factors of the lockstep loop, its floor, in-process")
+    p.add_argument("--duration", type=positive_float, default=60.0, metavar="S", help="simulated seconds (60)")
+    p.add_argument("--repeat", type=int, default=3, help="lockstep runs; the median is reported (3)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_bench)

@@ -1,0 +1,686 @@
+"""The plant process: JSBSim flies the wing and speaks PX4's simulator API over MAVLink.
+
+One IMU tick (250 Hz by default) = send HIL_SENSOR (plus HIL_GPS at 10 Hz and the
+HIL_STATE_QUATERNION truth at its own rate, in the same write), wait for the node's
+HIL_ACTUATOR_CONTROLS answering that tick, apply it, run the physics steps of the tick
+(1 kHz: 4 steps).  Simulated time is the tick counter; ``time_usec`` carries it.
+
+Failure policy: every wait is bounded.  When the node goes silent or away the plant logs
+what it waited for, applies the failsafe (0 V, neutral elevons) for one last tick, writes
+its record and ends with EXIT_LINK_FAILURE.  A bad command (NaN, inf, out of range, stale)
+is counted and logged, never applied: the last good command is held.
+
+:class:`SimWorld` is the plant without a link (sensors, atmosphere, physics), shared by the
+MAVLink loop and by in-process drivers so both fly the same world.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import math
+import os
+import resource
+import signal
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from aircraft.airframe import load_airframe
+from aircraft.plant import HOME_ALT_M, TruthSample, WingPlant
+from aircraft.trim import trim_level
+from link.hil import (
+    MSG_ID_HEARTBEAT,
+    MAV_MODE_FLAG_SAFETY_ARMED,
+    MSG_ID_HIL_ACTUATOR_CONTROLS,
+    UPDATED_ABS_PRESSURE,
+    UPDATED_ACCEL,
+    UPDATED_GYRO,
+    UPDATED_MAG,
+    UPDATED_PRESSURE_ALT,
+    UPDATED_TEMPERATURE,
+    WING_RANGES,
+    GpsFix,
+    pack_heartbeat,
+    pack_hil_gps,
+    pack_hil_state_quaternion,
+    validate_actuator_controls,
+)
+from link.mav import FrameParser, new_mavlink, pack_message
+from link.transport import (
+    Endpoint, HilConnection, HilServer, LinkTimeout, PeerClosed, parse_endpoint, wait_messages,
+)
+from sitl.sensors import ImuModel, ImuSpec
+
+log = logging.getLogger(__name__)
+
+EXIT_OK = 0
+EXIT_PLANT_ERROR = 1
+EXIT_LINK_FAILURE = 3
+
+PLANT_SYSTEM_ID = 1
+PLANT_COMPONENT_ID = 51          # MAVLink "user 27": the simulator, not the autopilot (1)
+NODE_SYSTEM_ID = 1
+#: HEARTBEAT system_status the plant sends before closing: "the run is over", not a crash
+MAV_STATE_POWEROFF = 7
+
+EARTH_RADIUS_M = 6_378_137.0
+# Earth field at Toulouse (WMM 2025: 46 uT, inclination 59 deg, declination 1.6 deg), gauss, NED
+MAG_NED_GAUSS = (0.2364, 0.0066, 0.3937)
+SEA_LEVEL_PRESSURE_HPA = 1013.25
+SEA_LEVEL_TEMPERATURE_K = 288.15
+LAPSE_RATE_KPM = 0.0065
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    """Barometer, magnetometer and GPS of a low-cost board (MS5611, HMC5883L, u-blox M8)."""
+
+    baro_rate_hz: float = 50.0
+    baro_noise_hpa: float = 0.03
+    mag_rate_hz: float = 50.0
+    mag_noise_gauss: float = 0.003
+    gps_rate_hz: float = 10.0
+    gps_horizontal_sigma_m: float = 1.5       # first-order Gauss-Markov error
+    gps_vertical_sigma_m: float = 3.0
+    gps_correlation_time_s: float = 60.0
+    gps_velocity_noise_mps: float = 0.1
+
+
+@dataclass(frozen=True)
+class WorldOptions:
+    """What the simulated world is: airframe, rates, atmosphere, sensors, initial state."""
+
+    airframe: str = "wing"
+    airspeed_mps: float = 15.0               # trim airspeed the flight starts at
+    imu_rate_hz: float = 250.0
+    physics_rate_hz: float = 1000.0
+    truth_rate_hz: float = 50.0              # HIL_STATE_QUATERNION
+    wind_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    turbulence: str = "none"
+    seed: int = 0
+    initial_deviation: tuple[float, ...] = (0.0,) * 8   # added to trim (u v w p q r phi theta)
+    imu: ImuSpec = field(default_factory=ImuSpec)
+    sensors: SensorSpec = field(default_factory=SensorSpec)
+
+    def __post_init__(self) -> None:
+        for name in ("imu_rate_hz", "physics_rate_hz", "truth_rate_hz", "airspeed_mps"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"{name} must be a positive number, got {value}")
+        ratio = self.physics_rate_hz / self.imu_rate_hz
+        if ratio < 1.0 or abs(ratio - round(ratio)) > 1e-9:
+            raise ValueError(f"physics rate {self.physics_rate_hz:g} Hz must be a whole multiple "
+                             f"of the IMU rate {self.imu_rate_hz:g} Hz")
+        if len(self.initial_deviation) != 8:
+            raise ValueError("initial_deviation needs 8 values (u v w p q r phi theta)")
+
+    @property
+    def steps_per_tick(self) -> int:
+        return int(round(self.physics_rate_hz / self.imu_rate_hz))
+
+
+@dataclass(frozen=True)
+class Actuators:
+    """Applied command in plant units."""
+
+    delta_left_rad: float = 0.0
+    delta_right_rad: float = 0.0
+    voltage_v: float = 0.0
+
+
+FAILSAFE = Actuators()  # 0 V, neutral elevons (also "disarmed")
+
+# one record row per tick: the truth at the start of the tick and the command applied over it
+RECORD_COLUMNS = (
+    "time_s", "airspeed_mps", "u_mps", "v_mps", "w_mps", "p_radps", "q_radps", "r_radps",
+    "phi_rad", "theta_rad", "psi_rad", "alpha_rad", "beta_rad", "gamma_rad", "altitude_m",
+    "lat_deg", "lon_deg", "v_north_mps", "v_east_mps", "v_down_mps", "delta_left_rad",
+    "delta_right_rad", "voltage_v", "omega_radps", "thrust_n",
+    "cmd_left_rad", "cmd_right_rad", "cmd_voltage_v", "cmd_ok",
+)
+
+
+def _truth_row(t: TruthSample) -> tuple:
+    return (t.time_s, t.airspeed_mps, t.u_mps, t.v_mps, t.w_mps, t.p_radps, t.q_radps, t.r_radps,
+            t.phi_rad, t.theta_rad, t.psi_rad, t.alpha_rad, t.beta_rad, t.gamma_rad, t.altitude_m,
+            t.lat_deg, t.lon_deg, t.v_north_mps, t.v_east_mps, t.v_down_mps, t.delta_left_rad,
+            t.delta_right_rad, t.voltage_v, t.omega_radps, t.thrust_n)
+
+
+_ZERO3 = np.zeros(3)
+
+
+def _every(rate_hz: float, imu_rate_hz: float) -> int:
+    """Ticks between two samples of a sensor at ``rate_hz`` (at least 1)."""
+    return max(1, int(round(imu_rate_hz / rate_hz)))
+
+
+class SimWorld:
+    """Plant, atmosphere and sensor models, advanced one IMU tick at a time (no link)."""
+
+    def __init__(self, options: WorldOptions) -> None:
+        self.options = options
+        self.airframe = load_airframe(options.airframe)
+        self.trim = trim_level(self.airframe, options.airspeed_mps)
+        self.plant = WingPlant(self.airframe, dt_s=1.0 / options.physics_rate_hz)
+        x0 = self.trim.condition()
+        d = options.initial_deviation
+        x0 = dataclasses.replace(
+            x0, u_mps=x0.u_mps + d[0], v_mps=x0.v_mps + d[1], w_mps=x0.w_mps + d[2],
+            p_radps=x0.p_radps + d[3], q_radps=x0.q_radps + d[4], r_radps=x0.r_radps + d[5],
+            phi_rad=x0.phi_rad + d[6], theta_rad=x0.theta_rad + d[7])
+        self.plant.start(x0)
+        self.plant.set_wind(*options.wind_ned_mps)
+        self.plant.set_turbulence(options.turbulence, options.seed)
+        self.imu = ImuModel(options.imu, options.imu_rate_hz, options.seed)
+        self._rng = np.random.default_rng([options.seed, 1])  # baro, mag, GPS: own stream
+        s = options.sensors
+        self._baro_every = _every(s.baro_rate_hz, options.imu_rate_hz)
+        self._mag_every = _every(s.mag_rate_hz, options.imu_rate_hz)
+        self.gps_every = _every(s.gps_rate_hz, options.imu_rate_hz)
+        self.truth_every = _every(options.truth_rate_hz, options.imu_rate_hz)
+        self._slow_every = math.gcd(math.gcd(self._baro_every, self._mag_every),
+                                    math.gcd(self.gps_every, self.truth_every))
+        gps_dt_s = self.gps_every / options.imu_rate_hz
+        self._gps_phi = math.exp(-gps_dt_s / s.gps_correlation_time_s)
+        self._gps_drive = math.sqrt(1.0 - self._gps_phi**2)
+        self._gps_error_m = self._rng.normal(0.0, 1.0, 3) * (
+            s.gps_horizontal_sigma_m, s.gps_horizontal_sigma_m, s.gps_vertical_sigma_m)
+        self.steps_per_tick = options.steps_per_tick
+        self.tick = 0
+        self.usec_per_tick = 1e6 / options.imu_rate_hz
+        self.applied = FAILSAFE
+        self._imu_error: tuple[list[float], list[float]] | None = None
+        self.elevon_max_rad = self.airframe.elevon_max_rad
+        self.battery_voltage_v = self.airframe.battery_voltage_v
+
+    @property
+    def time_usec(self) -> int:
+        return int(round(self.tick * self.usec_per_tick))
+
+    def is_slow_tick(self) -> bool:
+        """Whether this tick samples baro, mag, GPS or truth (which need ``plant.truth()``)."""
+        return self.tick % self._slow_every == 0
+
+    def imu_sample(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """Noisy specific force and body rates at the current state."""
+        accel, gyro = self.plant.imu_truth()
+        ea, eg = self._imu_error if self._imu_error is not None else self.draw_imu_error()
+        self._imu_error = None
+        return ((accel[0] + ea[0], accel[1] + ea[1], accel[2] + ea[2]),
+                (gyro[0] + eg[0], gyro[1] + eg[1], gyro[2] + eg[2]))
+
+    def draw_imu_error(self) -> tuple[list[float], list[float]]:
+        """Draw the next IMU error (bias + noise, independent of the state) ahead of time.
+
+        ``ImuModel.sample(0, 0)`` is exactly its error; drawing it while waiting for the node
+        takes it off the lockstep critical path.
+        """
+        ea, eg = self.imu.sample(_ZERO3, _ZERO3)
+        self._imu_error = (ea.tolist(), eg.tolist())
+        return self._imu_error
+
+    def baro_due(self) -> bool:
+        return self.tick % self._baro_every == 0
+
+    def mag_due(self) -> bool:
+        return self.tick % self._mag_every == 0
+
+    def gps_due(self) -> bool:
+        return self.tick % self.gps_every == 0
+
+    def truth_due(self) -> bool:
+        return self.tick % self.truth_every == 0
+
+    def baro(self, truth: TruthSample) -> tuple[float, float, float]:
+        """(pressure hPa, pressure altitude m, temperature degC), ISA troposphere plus noise."""
+        alt_msl_m = HOME_ALT_M + truth.altitude_m
+        temp_k = SEA_LEVEL_TEMPERATURE_K - LAPSE_RATE_KPM * alt_msl_m
+        pressure = SEA_LEVEL_PRESSURE_HPA * (temp_k / SEA_LEVEL_TEMPERATURE_K) ** 5.25588
+        pressure += self.options.sensors.baro_noise_hpa * self._rng.standard_normal()
+        pressure_alt = (1.0 - (pressure / SEA_LEVEL_PRESSURE_HPA) ** 0.190263) * 44330.8
+        return pressure, pressure_alt, temp_k - 273.15
+
+    def mag(self, truth: TruthSample) -> tuple[float, float, float]:
+        """Earth field in body axes (gauss) plus white noise."""
+        w, x, y, z = truth.quaternion  # NED -> body
+        r = ((1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)),
+             (2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)),
+             (2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)))
+        n = self._rng.standard_normal(3) * self.options.sensors.mag_noise_gauss
+        m = MAG_NED_GAUSS
+        return tuple(r[i][0] * m[0] + r[i][1] * m[1] + r[i][2] * m[2] + n[i] for i in range(3))
+
+    def gps(self, truth: TruthSample) -> GpsFix:
+        """A fix with first-order Gauss-Markov position error and white velocity noise."""
+        s = self.options.sensors
+        sig = np.array((s.gps_horizontal_sigma_m, s.gps_horizontal_sigma_m, s.gps_vertical_sigma_m))
+        self._gps_error_m = (self._gps_phi * self._gps_error_m
+                             + self._gps_drive * sig * self._rng.standard_normal(3))
+        en, ee, ed = self._gps_error_m
+        vn, ve, vd = self._rng.standard_normal(3) * s.gps_velocity_noise_mps
+        lat = truth.lat_deg + math.degrees(en / EARTH_RADIUS_M)
+        lon = truth.lon_deg + math.degrees(ee / (EARTH_RADIUS_M * math.cos(math.radians(truth.lat_deg))))
+        return GpsFix(self.time_usec, lat, lon, HOME_ALT_M + truth.altitude_m - ed,
+                      (truth.v_north_mps + vn, truth.v_east_mps + ve, truth.v_down_mps + vd),
+                      eph_m=s.gps_horizontal_sigma_m, epv_m=s.gps_vertical_sigma_m)
+
+    def controls_to_actuators(self, controls) -> Actuators:
+        """Channel map of DESIGN.md: elevons = c[0..1] * max deflection, V = c[2] * V_batt."""
+        emax = self.elevon_max_rad
+        return Actuators(controls[0] * emax, controls[1] * emax, controls[2] * self.battery_voltage_v)
+
+    def apply(self, act: Actuators) -> None:
+        self.applied = act
+        self.plant.command(act.delta_left_rad, act.delta_right_rad, act.voltage_v)
+
+    def advance(self) -> None:
+        """Run the physics steps of one tick under the applied command."""
+        step = self.plant.step
+        for _ in range(self.steps_per_tick):
+            step()
+        self.tick += 1
+
+
+# ------------------------------------------------------------------------------ the process
+
+
+@dataclass(frozen=True)
+class PlantOptions:
+    """The plant process: a world, a HIL endpoint, and how the loop is paced and bounded."""
+
+    world: WorldOptions = field(default_factory=WorldOptions)
+    hil: str = "tcp:127.0.0.1:4560"
+    speed: float | None = None               # None: lockstep; else free-running at speed x real time
+    duration_s: float | None = None          # simulated; None: until stopped
+    timeout_s: float = 3.0                   # wall-clock wait for each command
+    connect_timeout_s: float = 60.0          # wall-clock wait for a node to connect and say HEARTBEAT
+    record: str | None = None                # .npz or .csv of the truth, one row per tick
+    node_system_id: int = NODE_SYSTEM_ID
+    status_interval_s: float | None = None   # print machine-readable STATUS lines (session)
+    spin_s: float = 0.002                    # lockstep: poll this long before blocking (see wait_messages)
+    on_listening: Callable[[str], None] | None = None
+
+    def __post_init__(self) -> None:
+        if self.speed is not None and not (math.isfinite(self.speed) and self.speed > 0.0):
+            raise ValueError(f"speed factor must be a positive number, got {self.speed}")
+        if self.duration_s is not None and not (math.isfinite(self.duration_s) and self.duration_s > 0):
+            raise ValueError(f"duration must be a positive number of seconds, got {self.duration_s}")
+        if not (math.isfinite(self.timeout_s) and self.timeout_s > 0.0):
+            raise ValueError(f"timeout must be a positive number of seconds, got {self.timeout_s}")
+        if parse_listen_endpoint(self.hil).scheme != "tcp":
+            raise ValueError(f"the HIL link is TCP (lockstep), got {self.hil!r}")
+
+
+@dataclass
+class PlantResult:
+    exit_code: int
+    reason: str
+    ticks: int = 0
+    sim_time_s: float = 0.0
+    wall_time_s: float = 0.0
+    realtime_factor: float = 0.0
+    failsafe: bool = False
+    stats: dict = field(default_factory=dict)
+    disarmed_ticks: int = 0
+    max_lag_s: float = 0.0
+    peak_rss_mb: float = 0.0
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+class Stop(Exception):
+    """SIGTERM/SIGINT: end the run cleanly."""
+
+
+def _raise_stop(signum: int, _frame: object) -> None:
+    raise Stop(signal.Signals(signum).name)
+
+
+def _shutting_down() -> None:
+    """The run is ending: a second SIGTERM/Ctrl-C must not interrupt the failsafe or the record
+    (the shutdown is bounded by the link timeout; a session kills a child that overstays)."""
+    for s in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(s, signal.SIG_IGN)
+
+
+def peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: kB
+
+
+class PlantProcess:
+    """The lockstep (or free-running) loop between a :class:`SimWorld` and one flight node."""
+
+    def __init__(self, options: PlantOptions, status: Callable[[str], None] | None = None) -> None:
+        self.options = options
+        self.world = SimWorld(options.world)
+        self._status = status
+        self.mav = new_mavlink(PLANT_SYSTEM_ID, PLANT_COMPONENT_ID)
+        self.parser = FrameParser(options.node_system_id, name="plant HIL link")
+        self.conn: HilConnection | None = None
+        self.rows: list[tuple] = []
+        self.last_good: Actuators | None = None   # None until the first good command
+        self.disarmed_ticks = 0
+        self.max_lag_s = 0.0
+
+    # --- top level
+    def run(self) -> PlantResult:
+        opts = self.options
+        endpoint = parse_listen_endpoint(opts.hil)
+        wall0 = time.monotonic()
+        previous = {s: signal.signal(s, _raise_stop) for s in (signal.SIGTERM, signal.SIGINT)}
+        failsafe = False
+        loop_end: float | None = None
+        try:
+            with HilServer(endpoint.host, endpoint.port) as server:
+                where = f"tcp:{server.address[0]}:{server.address[1]}"
+                if opts.on_listening is not None:
+                    opts.on_listening(where)
+                self.conn = server.accept(opts.connect_timeout_s)
+            self.conn.wait_for(self.parser, lambda m: m.get_msgId() == MSG_ID_HEARTBEAT,
+                               opts.connect_timeout_s, "HEARTBEAT from the flight node")
+            log.info("flight node said HEARTBEAT; starting the %s loop",
+                     "lockstep" if opts.speed is None else f"free-running {opts.speed:g}x")
+            wall0 = time.monotonic()
+            try:
+                if opts.speed is None:
+                    self._lockstep()
+                else:
+                    self._free_running(opts.speed)
+            finally:
+                loop_end = time.monotonic()
+            _shutting_down()
+            code, reason = EXIT_OK, f"duration {opts.duration_s} s reached"
+            self._send_goodbye()
+        except Stop as exc:
+            _shutting_down()
+            code, reason = EXIT_OK, f"stopped by {exc}"
+            self._send_goodbye()
+        except (LinkTimeout, PeerClosed) as exc:
+            _shutting_down()
+            failsafe = True
+            code = EXIT_LINK_FAILURE
+            reason = (f"FAILSAFE at t={self.world.tick / self.options.world.imu_rate_hz:.3f} s "
+                      f"(tick {self.world.tick}): {exc}; applied 0 V and neutral elevons, ending the run")
+            log.error("plant: %s", reason)
+            self._apply_failsafe()
+        except OSError as exc:
+            _shutting_down()
+            if self.conn is None:  # HilServer could not bind
+                reason = (f"cannot listen on {opts.hil}: {exc.strerror or exc} "
+                          "(another plant running? --hil tcp:127.0.0.1:0 takes a free port)")
+            else:
+                reason = f"HIL link error at tick {self.world.tick}: {exc}"
+                self._apply_failsafe()
+                failsafe = True
+            code = EXIT_PLANT_ERROR if self.conn is None else EXIT_LINK_FAILURE
+            log.error("plant: %s", reason)
+        except Exception as exc:  # JSBSim or a model failed: still leave a record
+            _shutting_down()
+            code, reason = EXIT_PLANT_ERROR, f"plant error at tick {self.world.tick}: {exc!r}"
+            log.exception("plant: %s", reason)
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+            if self.conn is not None:
+                self.conn.close()
+        wall_s = (loop_end if loop_end is not None else time.monotonic()) - wall0
+        sim_s = self.world.tick / opts.world.imu_rate_hz
+        result = PlantResult(
+            exit_code=code, reason=reason, ticks=self.world.tick, sim_time_s=sim_s,
+            wall_time_s=wall_s, realtime_factor=sim_s / wall_s if wall_s > 0 else 0.0,
+            failsafe=failsafe, stats=dataclasses.asdict(self.parser.stats),
+            disarmed_ticks=self.disarmed_ticks, max_lag_s=self.max_lag_s, peak_rss_mb=peak_rss_mb())
+        log.info("plant: %s; HIL link %s", reason, _stats_text(result.stats))
+        if opts.record:
+            write_record(opts.record, self.rows, result.as_dict())
+        return result
+
+    def _send_goodbye(self) -> None:
+        """Tell the node the run is over (HEARTBEAT, MAV_STATE_POWEROFF) before closing."""
+        if self.conn is None:
+            return
+        try:
+            self.conn.send(pack_heartbeat(self.mav, 0, 8, 0, 0, MAV_STATE_POWEROFF))  # GENERIC, INVALID
+            # let the node read it: closing with its commands unread would reset the link (RST)
+            # before the goodbye arrives, so drain until it closes, for a bounded time
+            deadline = time.monotonic() + self.options.timeout_s
+            while time.monotonic() < deadline:
+                self.conn.poll(self.parser)
+                time.sleep(0.001)
+            log.warning("plant: the node did not close the link within %.1f s of the end of the run",
+                        self.options.timeout_s)
+        except (LinkTimeout, PeerClosed):
+            pass
+
+    def _apply_failsafe(self) -> None:
+        """0 V, neutral elevons, for one recorded tick (the record shows it applied)."""
+        w = self.world
+        w.apply(FAILSAFE)
+        try:
+            self.rows.append(_truth_row(w.plant.truth()) + (0.0, 0.0, 0.0, 0.0))
+            w.advance()
+        except Exception:  # the plant itself may be what failed; the failsafe is still applied
+            log.exception("plant: physics step under failsafe failed")
+
+    # --- one tick's outgoing frames
+    def _sensor_frames(self) -> tuple[bytes, bytes, TruthSample | None]:
+        """(HIL_SENSOR frame, HIL_GPS/HIL_STATE_QUATERNION frames due this tick, truth if read)."""
+        w = self.world
+        mav = self.mav
+        t_usec = w.time_usec
+        accel, gyro = w.imu_sample()
+        flags = UPDATED_ACCEL | UPDATED_GYRO
+        mag = (0.0, 0.0, 0.0)
+        pressure = pressure_alt = temperature = 0.0
+        truth = None
+        extra = b""
+        if w.is_slow_tick():
+            truth = w.plant.truth()
+            if w.baro_due():
+                pressure, pressure_alt, temperature = w.baro(truth)
+                flags |= UPDATED_ABS_PRESSURE | UPDATED_PRESSURE_ALT | UPDATED_TEMPERATURE
+            if w.mag_due():
+                mag = w.mag(truth)
+                flags |= UPDATED_MAG
+        msg = mav.hil_sensor_encode(
+            t_usec, accel[0], accel[1], accel[2], gyro[0], gyro[1], gyro[2], mag[0], mag[1], mag[2],
+            pressure, 0.0, pressure_alt, temperature, flags, 0)
+        imu_frame = pack_message(mav, msg)
+        if truth is not None:
+            if w.gps_due():
+                extra += pack_hil_gps(mav, w.gps(truth))
+            if w.truth_due():
+                extra += pack_hil_state_quaternion(
+                    mav, t_usec, truth.quaternion, (truth.p_radps, truth.q_radps, truth.r_radps),
+                    truth.lat_deg, truth.lon_deg, HOME_ALT_M + truth.altitude_m,
+                    (truth.v_north_mps, truth.v_east_mps, truth.v_down_mps),
+                    truth.airspeed_mps, truth.airspeed_mps, truth.specific_force_mps2)
+        return imu_frame, extra, truth
+
+    def _send_tick(self) -> TruthSample:
+        """Send this tick's frames: HIL_SENSOR first (the node answers it at once), then GPS
+        and truth (the node parses them while the physics runs); the truth at this tick."""
+        conn, w = self.conn, self.world
+        imu_frame, extra, truth = self._sensor_frames()
+        conn.send(imu_frame)
+        if extra:
+            conn.send(extra)
+        if truth is None:
+            truth = w.plant.truth()  # for the record, while the node computes
+        w.draw_imu_error()
+        return truth
+
+    # --- commands
+    def _accept(self, msg, tick_usec: int) -> bool:
+        """Handle one HIL_ACTUATOR_CONTROLS for the tick at ``tick_usec``; True if it answers it."""
+        if msg.time_usec != tick_usec:
+            self.parser.count_rejected_command(
+                f"HIL_ACTUATOR_CONTROLS for time_usec {msg.time_usec}, expected {tick_usec}")
+            return False
+        c = msg.controls
+        # fast path for the common case; link.hil's validator names what is wrong otherwise
+        if (math.isfinite(sum(c)) and -1.0 <= c[0] <= 1.0 and -1.0 <= c[1] <= 1.0
+                and 0.0 <= c[2] <= 1.0):
+            armed = bool(msg.mode & MAV_MODE_FLAG_SAFETY_ARMED)
+        else:
+            checked = validate_actuator_controls(msg, 3, WING_RANGES)
+            if isinstance(checked, str):
+                self.parser.count_rejected_command(checked + "; holding the last good command")
+                return True  # answered, badly: the last good command stays applied
+            c, armed = checked.controls, checked.armed  # within tolerance, clamped
+        if armed:
+            self.last_good = self.world.controls_to_actuators(c)
+        else:
+            self.disarmed_ticks += 1
+            self.last_good = FAILSAFE
+        return True
+
+    def _lockstep(self) -> None:
+        w = self.world
+        conn, parser = self.conn, self.parser
+        timeout_s = self.options.timeout_s
+        spin_s = self.options.spin_s
+        end_tick = self._end_tick()
+        rows = self.rows
+        status_due = self._status_clock()
+        while w.tick < end_tick:
+            tick_usec = w.time_usec
+            truth = self._send_tick()
+            deadline = time.monotonic() + timeout_s
+            answered = False
+            while not answered:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0.0:
+                    raise LinkTimeout(f"HIL_ACTUATOR_CONTROLS for time_usec {tick_usec} from {conn.peer}",
+                                      timeout_s)
+                try:
+                    msgs = wait_messages(conn, parser, remaining, spin_s)
+                except LinkTimeout:
+                    raise LinkTimeout(f"HIL_ACTUATOR_CONTROLS for time_usec {tick_usec} from {conn.peer}",
+                                      timeout_s) from None
+                for m in msgs:
+                    if m.get_msgId() == MSG_ID_HIL_ACTUATOR_CONTROLS:
+                        if answered:
+                            parser.count_rejected_command(f"second command for time_usec {tick_usec}")
+                        elif self._accept(m, tick_usec):
+                            answered = True
+            act = self.last_good if self.last_good is not None else FAILSAFE
+            w.apply(act)
+            rows.append(_truth_row(truth) + (act.delta_left_rad, act.delta_right_rad, act.voltage_v,
+                                             float(self.last_good is not None)))
+            w.advance()
+            if status_due is not None:
+                status_due = self._maybe_status(status_due, truth, 0.0)
+
+    def _free_running(self, speed: float) -> None:
+        """Pace simulated time at ``speed`` x wall clock; apply the latest good command."""
+        w = self.world
+        conn, parser = self.conn, self.parser
+        timeout_s = self.options.timeout_s
+        end_tick = self._end_tick()
+        tick_wall_s = 1.0 / (self.options.world.imu_rate_hz * speed)
+        wall0 = time.monotonic()
+        last_heard = wall0
+        next_lag_report = wall0 + 1.0
+        status_due = self._status_clock()
+        while w.tick < end_tick:
+            truth = self._send_tick()
+            target = wall0 + (w.tick + 1) * tick_wall_s
+            while True:  # take commands until this tick's wall slot is over
+                now = time.monotonic()
+                for m in conn.poll(parser):
+                    if m.get_msgId() == MSG_ID_HIL_ACTUATOR_CONTROLS and m.time_usec <= w.time_usec:
+                        last_heard = now
+                        checked = validate_actuator_controls(m, 3, WING_RANGES)
+                        if isinstance(checked, str):
+                            parser.count_rejected_command(checked + "; holding the last good command")
+                        elif checked.armed:
+                            self.last_good = w.controls_to_actuators(checked.controls)
+                        else:
+                            self.disarmed_ticks += 1
+                            self.last_good = FAILSAFE
+                if now - last_heard > timeout_s:
+                    raise LinkTimeout(f"any HIL_ACTUATOR_CONTROLS from {conn.peer} (free-running)", timeout_s)
+                if now >= target:
+                    break
+                time.sleep(min(target - now, 0.0005))
+            lag_s = (now - target) * speed  # simulated seconds behind the pace
+            self.max_lag_s = max(self.max_lag_s, lag_s)
+            if now >= next_lag_report:
+                next_lag_report = now + 5.0
+                if lag_s > 0.05 * speed:
+                    achieved = (w.tick / self.options.world.imu_rate_hz) / (now - wall0)
+                    log.warning("plant: %.2f s of simulated time behind the %gx pace "
+                                "(achieved %.1fx): the host cannot keep up", lag_s, speed, achieved)
+            act = self.last_good if self.last_good is not None else FAILSAFE
+            w.apply(act)
+            self.rows.append(_truth_row(truth) + (act.delta_left_rad, act.delta_right_rad,
+                                                  act.voltage_v, float(self.last_good is not None)))
+            w.advance()
+            if status_due is not None:
+                status_due = self._maybe_status(status_due, truth, lag_s)
+
+    def _end_tick(self) -> float:
+        d = self.options.duration_s
+        return math.inf if d is None else round(d * self.options.world.imu_rate_hz)
+
+    def _status_clock(self) -> float | None:
+        return None if self._status is None or self.options.status_interval_s is None else time.monotonic()
+
+    def _maybe_status(self, due: float, truth: TruthSample, lag_s: float) -> float:
+        now = time.monotonic()
+        if now < due:
+            return due
+        self._status(json.dumps({"t_s": round(truth.time_s, 3), "airspeed_mps": round(truth.airspeed_mps, 2),
+                                 "altitude_m": round(truth.altitude_m, 2), "lag_s": round(lag_s, 3),
+                                 "rejected": self.parser.stats.rejected}))
+        return now + self.options.status_interval_s
+
+
+def parse_listen_endpoint(text: str) -> Endpoint:
+    """``parse_endpoint`` that also takes port 0 (any free port), which link.transport refuses."""
+    head, sep, port = text.strip().rpartition(":")
+    if sep and port == "0":
+        return parse_endpoint(head + ":1")._replace(port=0)
+    return parse_endpoint(text)
+
+
+def _stats_text(stats: dict) -> str:
+    return ", ".join(f"{k} {v}" for k, v in stats.items())
+
+
+def write_record(path: str, rows: list[tuple], meta: dict) -> None:
+    """Truth per tick to ``.npz`` (columns + ``meta`` JSON) or ``.csv`` (``# meta`` first line)."""
+    data = np.array(rows, dtype=float).reshape(-1, len(RECORD_COLUMNS))
+    p = Path(path)
+    tmp = p.with_name(p.name + ".tmp")
+    if p.suffix == ".csv":
+        with open(tmp, "w") as f:
+            f.write("# " + json.dumps(meta) + "\n")
+            f.write(",".join(RECORD_COLUMNS) + "\n")
+            np.savetxt(f, data, delimiter=",", fmt="%.9g")
+    else:
+        with open(tmp, "wb") as f:
+            np.savez(f, meta=json.dumps(meta), **{c: data[:, i] for i, c in enumerate(RECORD_COLUMNS)})
+    os.replace(tmp, p)
+
+
+def read_record(path: str) -> tuple[dict[str, np.ndarray], dict]:
+    """(columns, meta) of a record written by :func:`write_record`."""
+    p = Path(path)
+    if p.suffix == ".csv":
+        with open(p) as f:
+            meta = json.loads(f.readline()[2:])
+            header = f.readline().strip().split(",")
+            data = np.loadtxt(f, delimiter=",", ndmin=2).reshape(-1, len(header))
+        return {c: data[:, i] for i, c in enumerate(header)}, meta
+    with np.load(p) as z:
+        meta = json.loads(str(z["meta"]))
+        return {c: z[c] for c in RECORD_COLUMNS}, meta

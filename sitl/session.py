@@ -1,0 +1,200 @@
+"""``flightnode sitl``: start the plant and the flight node, show a live status line, stop both.
+
+The children run ``python -m flightnode.cli plant|node`` in their own process groups
+(so a terminal Ctrl-C reaches the session only, which then stops them in order: the plant
+first, which tells the node the run is over).  When either child dies the other is stopped;
+a child that ignores SIGTERM is killed after a grace period.  No orphan, no bound port left.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TextIO
+
+log = logging.getLogger(__name__)
+
+ROOT = Path(__file__).resolve().parents[1]
+LISTEN_RE = re.compile(r"listening on (tcp:\S+)")
+EXIT_CHILD_FAILED = 1
+
+
+@dataclass(frozen=True)
+class SessionOptions:
+    airframe: str = "wing"
+    airspeed_mps: float = 15.0
+    hil: str = "tcp:127.0.0.1:4560"
+    gcs: str = "udp:127.0.0.1:14550"
+    scenario: str | None = None
+    duration_s: float | None = None          # simulated
+    speed: float | None = 1.0                # None: lockstep as fast as possible
+    wind: tuple[float, float, float] | None = None
+    turbulence: str | None = None
+    seed: int = 0
+    tlog: str | None = None
+    record: str | None = None
+    timeout_s: float = 3.0
+    start_timeout_s: float = 60.0
+    stop_grace_s: float = 5.0
+    status_interval_s: float = 0.5
+
+
+def _die_with_parent() -> None:
+    """In the child before exec: get SIGTERM when the session dies, even by SIGKILL (Linux)."""
+    try:
+        import ctypes
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass  # not Linux: Ctrl-C and child death are still handled by the session
+
+
+class _Child:
+    """One child process whose stdout is read by a thread (STATUS lines kept, others echoed)."""
+
+    def __init__(self, name: str, argv: list[str], out: TextIO) -> None:
+        env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+        self.name = name
+        self.status: dict = {}
+        self.listening: str | None = None
+        self.listening_event = threading.Event()
+        self._out = out
+        self.proc = subprocess.Popen(argv, cwd=ROOT, env=env, stdout=subprocess.PIPE, text=True,
+                                     start_new_session=True, preexec_fn=_die_with_parent)
+        self._reader = threading.Thread(target=self._read, name=f"{name}-stdout", daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            if line.startswith("STATUS "):
+                try:
+                    self.status = json.loads(line[7:])
+                except ValueError:
+                    pass
+                continue
+            m = LISTEN_RE.search(line)
+            if m:
+                self.listening = m.group(1)
+                self.listening_event.set()
+            self._out.write(f"\r\x1b[K{line}" if self._out.isatty() else line)
+            self._out.flush()
+        self.listening_event.set()  # the child ended: nobody waits forever
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def stop(self, grace_s: float) -> int:
+        """SIGTERM, then SIGKILL after ``grace_s``; the exit code."""
+        if self.proc.poll() is None:
+            try:
+                self.proc.send_signal(signal.SIGTERM)
+                self.proc.wait(timeout=grace_s)
+            except subprocess.TimeoutExpired:
+                log.warning("%s did not stop within %.1f s: killing it", self.name, grace_s)
+                self.proc.kill()
+                self.proc.wait(timeout=grace_s)
+            except ProcessLookupError:
+                pass
+        self._reader.join(timeout=grace_s)
+        return self.proc.returncode
+
+
+def _plant_argv(o: SessionOptions) -> list[str]:
+    argv = [sys.executable, "-m", "flightnode.cli", "plant", "--airframe", o.airframe,
+            "--airspeed", str(o.airspeed_mps), "--hil", o.hil, "--timeout", str(o.timeout_s),
+            "--seed", str(o.seed), "--status", str(o.status_interval_s)]
+    argv += ["--lockstep"] if o.speed is None else ["--speed", str(o.speed)]
+    for flag, value in (("--duration", o.duration_s), ("--scenario", o.scenario),
+                        ("--turbulence", o.turbulence), ("--record", o.record)):
+        if value is not None:
+            argv += [flag, str(value)]
+    if o.wind is not None:
+        argv += ["--wind", ",".join(str(v) for v in o.wind)]
+    return argv
+
+
+def _node_argv(o: SessionOptions, hil: str) -> list[str]:
+    argv = [sys.executable, "-m", "flightnode.cli", "node", "--airframe", o.airframe,
+            "--airspeed", str(o.airspeed_mps), "--hil", hil, "--gcs", o.gcs,
+            "--timeout", str(o.timeout_s), "--status", str(o.status_interval_s)]
+    if o.speed is not None:
+        argv += ["--spin", "0"]  # free-running: the plant paces, no need to burn a core
+    for flag, value in (("--scenario", o.scenario), ("--log", o.tlog)):
+        if value is not None:
+            argv += [flag, str(value)]
+    return argv
+
+
+def _status_line(plant: dict, node: dict) -> str:
+    def f(d: dict, key: str, fmt: str) -> str:
+        return format(d[key], fmt) if key in d else "-"
+    return (f"t {f(plant, 't_s', '7.2f')} s | airspeed true {f(plant, 'airspeed_mps', '5.2f')} "
+            f"est {f(node, 'airspeed_est_mps', '5.2f')} m/s | alt {f(plant, 'altitude_m', '6.1f')} m | "
+            f"{node.get('mode', '-')} | lag {f(plant, 'lag_s', '.2f')} s | rejected {plant.get('rejected', 0)}")
+
+
+def _settle(plant: _Child, node: _Child, grace_s: float) -> int:
+    """One child ended: give the other ``grace_s`` to end on its own; the session's exit code.
+
+    A plant that reached its duration says goodbye and the node then exits 0 too; a node
+    never ends a healthy run on its own, so a node that dies first is a fault even if the
+    plant then stops cleanly.
+    """
+    first, other = (plant, node) if not plant.alive() else (node, plant)
+    first_rc = first.proc.returncode
+    try:
+        other_rc = other.proc.wait(timeout=grace_s)
+    except subprocess.TimeoutExpired:
+        other_rc = 0  # we stop it below; its exit code then says nothing
+    if first is node and first_rc == 0 and other_rc != 0:
+        return other_rc
+    return first_rc or other_rc
+
+
+def run_session(o: SessionOptions, out: TextIO = sys.stdout) -> int:
+    """Run plant + node until the plant's duration, Ctrl-C, or a child's death; the exit code."""
+    stopping = threading.Event()
+    previous = signal.signal(signal.SIGTERM, lambda *_: stopping.set())
+    plant = node = None
+    code = 0
+    try:
+        plant = _Child("plant", _plant_argv(o), out)
+        if not plant.listening_event.wait(o.start_timeout_s) or plant.listening is None:
+            out.write("sitl: the plant did not start its HIL server\n")
+            return EXIT_CHILD_FAILED
+        node = _Child("node", _node_argv(o, plant.listening), out)
+        out.write(f"sitl: plant on {plant.listening}; a ground station connects on {o.gcs} "
+                  "(QGroundControl listens there by default); Ctrl-C stops\n")
+        out.flush()
+        last_print = 0.0
+        while plant.alive() and node.alive() and not stopping.is_set():
+            time.sleep(0.1)
+            now = time.monotonic()
+            if now - last_print >= (0.5 if out.isatty() else 2.0):
+                last_print = now
+                line = _status_line(plant.status, node.status)
+                out.write(f"\r\x1b[K{line}" if out.isatty() else line + "\n")
+                out.flush()
+        if out.isatty():
+            out.write("\n")
+        if not stopping.is_set():
+            code = _settle(plant, node, o.stop_grace_s)
+    except KeyboardInterrupt:
+        code = 0
+    finally:
+        # plant first: it sends the node its end-of-run HEARTBEAT
+        for child in (plant, node):
+            if child is not None:
+                child.stop(o.stop_grace_s)
+        signal.signal(signal.SIGTERM, previous)
+    out.write(f"sitl: {'ended' if code == 0 else f'ended with a fault (exit {code})'}\n")
+    return code
