@@ -156,6 +156,8 @@ class WingPlant:
         self.thrust_n = 0.0
         self.torque_nm = 0.0
         self._held_thrust: tuple[float, float] | None = None
+        # A propeller that differs from its table by a factor (sensitivity studies): 1 = the table.
+        self.thrust_scale = 1.0
 
     # --- state set-up -------------------------------------------------------------------------
     def _set_ic(self, c: FlightCondition) -> None:
@@ -257,6 +259,8 @@ class WingPlant:
             self.omega_radps, self.thrust_n, self.torque_nm = step_rotor(
                 self.omega_radps, self.voltage_v, va_mps, rho, self.dt_s, self.table,
                 self.airframe.motor)
+            if self.thrust_scale != 1.0:
+                self.thrust_n *= self.thrust_scale
         else:
             self.thrust_n, self.torque_nm = self._held_thrust
         self._thrust.set_double_value(self.thrust_n)

@@ -44,7 +44,10 @@ class DesignError(ValueError):
 class DesignOptions:
     """Everything a user may choose about the design; the defaults are the documented ones."""
 
-    method: str = "poles"                       # "poles" (paper §3.2) or "lqr"
+    # LQR by default: the paper's pole rule (method "poles") moves the weakly controllable
+    # spiral and Dutch-roll modes to -1 1/s with large gains, and over the steps scenario its
+    # closed loop diverged in the deceleration from 20 to 15 m/s (see the README's comparison).
+    method: str = "lqr"
     airspeed_mps: float = 15.0                  # design (trim) airspeed
     min_real_part: float = 1.0                  # 1/s: slowest allowed closed-loop real part
     integrator_poles: tuple[float, ...] = (-0.8, -0.9, -1.1)   # 1/s, one per output u, phi, gamma

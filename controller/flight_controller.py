@@ -15,10 +15,19 @@ from controller.law import Command, Reference, UPhiGammaLaw
 from observer.luenberger import LuenbergerObserver, StateEstimate
 
 
+WARM_UP_S = 2.0
+"""The observer starts from the trim (paper eq. 32: X^0 = 0) while the aircraft may be far from
+it (eq. 31: a 0.5 rad bank). Feeding the law with the estimate before it has converged makes it
+act on a wrong state, and with the wrong attitude the error grows instead of shrinking. So for
+the first seconds the controller holds the trim commands and lets the observer converge (paper:
+under 1 s), as an autopilot aligns its estimator before it engages."""
+
+
 class FlightController:
     """Observer (baseline eq. 27 or improved eq. 29) feeding the law of eq. 17-25."""
 
-    def __init__(self, design: Design, observer: str = "improved", integral: bool = True) -> None:
+    def __init__(self, design: Design, observer: str = "improved", integral: bool = True,
+                 warm_up_s: float = WARM_UP_S) -> None:
         self.design = design
         self.dt_s = 1.0 / design.options.imu_rate_hz
         obs_points = [p.observer for p in design.points]
@@ -31,6 +40,20 @@ class FlightController:
         self.estimate: StateEstimate = self.observer.estimate()
         self.last_command: Command | None = None
         self.rejected_samples = 0
+        self._warm_up_ticks = int(round(warm_up_s / self.dt_s))
+        self._ticks = 0
+        trim_left = trim.elevator_rad - trim.aileron_rad
+        trim_right = trim.elevator_rad + trim.aileron_rad
+        self._trim_command = Command(
+            delta_left_rad=trim_left, delta_right_rad=trim_right, voltage_v=trim.voltage_v,
+            elevator_rad=trim.elevator_rad, aileron_rad=trim.aileron_rad,
+            thrust_cmd_n=trim.thrust_n, gamma_ref_rad=0.0, gamma_limit_rad=math.inf,
+            gamma_clipped=False, saturated=False)
+
+    @property
+    def engaged(self) -> bool:
+        """False during the observer's warm-up, when the trim commands are held."""
+        return self._ticks >= self._warm_up_ticks
 
     def set_reference(self, ref: Reference) -> None:
         self.reference = ref
@@ -48,7 +71,8 @@ class FlightController:
             if self.last_command is None:
                 raise ValueError("first IMU sample is not finite")
             return self.last_command
-        cmd = self.law.step(self.estimate, self.reference)
+        cmd = self.law.step(self.estimate, self.reference) if self.engaged else self._trim_command
+        self._ticks += 1
         self.estimate = self.observer.update(accel, gyro, cmd.elevator_rad, cmd.aileron_rad,
                                              cmd.thrust_cmd_n, cmd.voltage_v)
         if not all(math.isfinite(v) for v in (self.estimate.u_mps, self.estimate.theta_rad)):

@@ -1,9 +1,20 @@
 """The u/phi/gamma state-feedback law at run time (paper 000 eq. 17-25), with integral action.
 
-U = U* - K (X^ - X*) - K_i z + G (R - Y*), z' = Y^ - R (eq. 17 and 20 with an augmented design),
-then the trim offsets (eq. 21), the elevon mixing (eq. 5-6), F -> omega (eq. 7) -> V (eq. 22) and
+U = U* - K (X^ - X*) - K_i z + G (R - Y*) (eq. 17 and 20 with an augmented design), then the trim
+offsets (eq. 21), the elevon mixing (eq. 5-6), F -> omega (eq. 7) -> V (eq. 22) and
 the saturations (eq. 23). Anti-windup by conditional integration: the integrators hold while
 any actuator is saturated, so a reference the airframe cannot reach does not wind them up.
+
+The integrators act on Y^ - Y_m, the output of a reference model: the design's own linear closed
+loop without integrators, x_m' = (A - B K) x_m + B G (R - Y*), Y_m = Y* + C_c x_m (at the nominal
+trim). On the linear model Y_m = Y, so the integrators add nothing to the designed transient
+(with them acting on Y - R the bank step overshot by 35 %); in steady state Y_m = R, so on the
+non-linear plant they remove the error the linear feedforward leaves.
+
+The roll angle's transfer function from the aileron has a right-half-plane zero (about
++0.44 1/s at 15 m/s: the adverse yaw of the elevons and the weak directional stability of the
+book's Zagi), so a bank reference faster than that first rolls the wrong way; the reference
+prefilter ramps phi at 0.1 rad/s.
 
 The gamma reference is clipped by the stall protection (eq. 24-25) and by the thrust-limited
 climb slope, and the clip is reported in the command.
@@ -19,7 +30,7 @@ import numpy as np
 from controller.design import (
     Design, PointDesign, max_climb_slope_rad, stall_limit_rad, voltage_for_thrust_v,
 )
-from observer.luenberger import StateEstimate
+from observer.luenberger import StateEstimate, zoh as _zoh
 
 
 @dataclass(frozen=True)
@@ -72,7 +83,7 @@ class ReferenceRates:
     a step in the reference would saturate the motor and the elevons at once."""
 
     u_mps2: float = 1.0
-    phi_radps: float = 0.5
+    phi_radps: float = 0.1
     gamma_radps: float = 0.1
 
 
@@ -92,6 +103,12 @@ class UPhiGammaLaw:
         self.approach = False
         self.rates = ReferenceRates()
         self._flown: np.ndarray | None = None
+        nominal = design.nominal
+        self._y0 = _law_point(nominal).y_trim
+        self._Cm = nominal.C_c
+        self._Am, self._Bm = _zoh(nominal.model.A - nominal.model.B @ nominal.K,
+                                  nominal.model.B @ nominal.G, dt_s)
+        self.x_m = np.zeros(8)
 
     def _prefilter(self, r: np.ndarray, y: np.ndarray) -> np.ndarray:
         if self._flown is None:  # start from where the aircraft is
@@ -131,7 +148,8 @@ class UPhiGammaLaw:
         limit = self.gamma_limit_rad(est.u_mps, ref)
         gamma_ref = min(ref.gamma_rad, limit)
         dx = x - lp.x_trim
-        y = lp.y_trim + lp.C_c @ dx
+        # gamma from the full kinematics (eq. 12 in a bank and with sideslip); u and phi direct.
+        y = np.array([est.u_mps, est.phi_rad, est.gamma_rad])
         r = self._prefilter(np.array([ref.u_mps, ref.phi_rad, gamma_ref]), y)
         du = -lp.K @ dx + lp.G @ (r - lp.y_trim)
         if self.integral:
@@ -147,8 +165,10 @@ class UPhiGammaLaw:
         saturated = not (0.0 < voltage < v_batt) or max(abs(left), abs(right)) >= emax
         voltage = min(max(voltage, 0.0), v_batt)           # eq. 23
         left, right = min(max(left, -emax), emax), min(max(right, -emax), emax)
+        y_model = self._y0 + self._Cm @ self.x_m
         if self.integral and not saturated:
-            self.z += (y - r) * self.dt_s
+            self.z += (y - y_model) * self.dt_s
+        self.x_m = self._Am @ self.x_m + self._Bm @ (r - self._y0)
         return Command(delta_left_rad=left, delta_right_rad=right, voltage_v=voltage,
                        elevator_rad=0.5 * (left + right), aileron_rad=0.5 * (right - left),
                        thrust_cmd_n=thrust, gamma_ref_rad=gamma_ref, gamma_limit_rad=limit,

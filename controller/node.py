@@ -64,7 +64,7 @@ ARMED_MODE = MAV_MODE_FLAG_SAFETY_ARMED | mavlink2.MAV_MODE_FLAG_HIL_ENABLED
 class NodeOptions:
     airframe: str = "wing"
     airspeed_mps: float = 15.0
-    method: str = "poles"
+    method: str = "lqr"
     observer: str = "improved"
     scenario: str | None = None              # None: hold the design references
     hil: str = "tcp:127.0.0.1:4560"

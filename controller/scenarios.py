@@ -7,7 +7,7 @@ and the atmosphere; the controller follows ``reference`` on simulated time.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from controller.law import Reference
 
@@ -32,9 +32,6 @@ class Scenario:
     wind_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
     turbulence: str = "none"
     gamma_held_at_limit: bool = False   # the reference asks more than the airframe can fly
-    accel_bias_x_mps2: float | None = None    # forced accelerometer x bias (sensitivity runs)
-    thrust_model_error: float = 0.0           # plant thrust scaled by (1 + this)
-    extra: dict = field(default_factory=dict)
 
     def segment_at(self, t_s: float) -> Segment:
         seg = self.segments[0]
@@ -51,25 +48,29 @@ class Scenario:
 # A climb the wing holds at 15 m/s with thrust to spare (the climb limit there is ~0.11 rad).
 FEASIBLE_CLIMB_RAD = 0.06
 
+# Each segment long enough for its output to settle: the bank is ramped at 0.1 rad/s and the
+# roll channel is slow (right-half-plane zero, see controller.law).
 _STEPS = (
     Segment(0.0, 0.0, 0.0, 0.0),
     Segment(3.0, 5.0, 0.0, 0.0),
-    Segment(15.0, 5.0, -0.5, 0.0),
-    Segment(27.0, 5.0, 0.0, 0.0),
-    Segment(37.0, 0.0, 0.0, 0.0),
-    Segment(49.0, 0.0, 0.0, FEASIBLE_CLIMB_RAD),
-    Segment(61.0, 0.0, 0.0, 0.0),
+    Segment(18.0, 5.0, -0.5, 0.0),
+    Segment(43.0, 5.0, 0.0, 0.0),
+    Segment(68.0, 0.0, 0.0, 0.0),
+    Segment(83.0, 0.0, 0.0, FEASIBLE_CLIMB_RAD),
+    Segment(103.0, 0.0, 0.0, 0.0),
 )
+STEPS_DURATION_S = 118.0
 
 SCENARIOS: dict[str, Scenario] = {
     "level": Scenario("level", "hold the design references (level flight at the trim airspeed)",
                       20.0, (Segment(0.0, 0.0, 0.0, 0.0),)),
     "paper": Scenario(
         "paper", "paper 000 section 5: X0 of eq. 31, X^0 = 0 (eq. 32), R = (5, -0.5, 0.5) of eq. 30",
-        30.0, (Segment(0.0, 5.0, -0.5, 0.5),),
+        40.0, (Segment(0.0, 5.0, -0.5, 0.5),),
         initial_deviation=(1.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.5, 0.0), gamma_held_at_limit=True),
-    "steps": Scenario("steps", "u +5 m/s, phi -0.5 rad, a feasible climb, and back", 73.0, _STEPS),
+    "steps": Scenario("steps", "u +5 m/s, phi -0.5 rad, a feasible climb, and back",
+                      STEPS_DURATION_S, _STEPS),
     "gusts": Scenario("gusts", "level flight and the steps in moderate Dryden turbulence and a "
-                      "steady 5 m/s wind", 73.0, _STEPS, wind_ned_mps=(5.0, 0.0, 0.0),
+                      "steady 5 m/s wind", STEPS_DURATION_S, _STEPS, wind_ned_mps=(5.0, 0.0, 0.0),
                       turbulence="moderate"),
 }

@@ -158,8 +158,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_trim)
     p = sub.add_parser("design", help="gains K, K_i, G, L and poles of the u/phi/gamma law")
     _add_airframe(p)
-    p.add_argument("--design", choices=("poles", "lqr"), default="poles",
-                   help="paper's pole rule (default) or LQR")
+    p.add_argument("--design", choices=("poles", "lqr"), default="lqr",
+                   help="LQR (default) or the paper's pole rule")
     p.add_argument("--min-real-part", type=float, default=1.0, metavar="PER_S",
                    help="slowest allowed closed-loop real part, 1/s (default 1)")
     p.add_argument("--json", action="store_true", help="print one JSON object")

@@ -175,7 +175,7 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("node", help="the flight node process (observer + control law over MAVLink)")
     _add_common(p)
     p.add_argument("--scenario", type=_scenario, default=None, help="follow this scenario's references")
-    p.add_argument("--method", choices=("poles", "lqr"), default="poles", help="design method")
+    p.add_argument("--method", choices=("poles", "lqr"), default="lqr", help="design method")
     p.add_argument("--observer", choices=("improved", "baseline"), default="improved")
     p.add_argument("--gcs", default="udp:127.0.0.1:14550",
                    help="ground-station endpoint (default udp:127.0.0.1:14550; 'none' to disable)")

@@ -23,6 +23,12 @@ from the r gyro to phi is 1.6 rad per rad/s), whereas a pole-placed 11-state obs
 ill-conditioned (10 rad of phi error per m/s^2 of accelerometer error: the biases are only
 weakly observable through the attitude dynamics). ``dc_sensitivity`` prints these gains.
 
+Gravity and the rigid-body kinematics are known exactly, so they are propagated non-linearly
+(u' = f_x - g sin(theta) + r v - q w, …, phi' = p + (q sin(phi) + r cos(phi)) tan(theta), …); only
+the aerodynamic and propulsive forces and moments use the linearisation. In a 30 deg bank the
+linear g phi errs by 4 % of g, enough to tilt phi^ by a degree: the exact terms remove that.
+The gain L is that of the linear design.
+
 The matrices are scheduled on airspeed (see ``controller.design``): each schedule point holds
 its own trim, discrete model and gain; the observer interpolates between the two neighbours
 of its current airspeed estimate.
@@ -46,6 +52,7 @@ from aircraft.trim import LinearModel
 log = logging.getLogger(__name__)
 
 N_X = 8
+G0 = 9.80665
 KINDS = ("baseline", "improved")
 
 
@@ -67,10 +74,11 @@ class ObserverPoint:
     torque_offset_nm: float   # plant table minus eq. 8 at trim
     rotor_time_constant_s: float
     omega_trim_radps: float
+    J_kin: np.ndarray         # (8, 8): Jacobian of the kinematic terms at trim (in A already)
     poles_continuous: np.ndarray   # (n,)
 
 
-def _zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+def zoh(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order-hold discretisation: [[Ad, Bd], [0, I]] = expm([[A, B], [0, 0]] dt)."""
     n, m = B.shape
     big = np.zeros((n + m, n + m))
@@ -102,7 +110,7 @@ def design_observer_point(model: LinearModel, poles: tuple[float, ...], bias_pol
         margin = np.linalg.svd(np.vstack([lam * np.eye(n_z) - A, C]), compute_uv=False)[-1]
         if margin < 1e-6:
             raise ValueError(f"the IMU output does not observe the mode {lam:.3f} (PBH margin {margin:.1e})")
-    Ad, Bd = _zoh(A, np.hstack([B_lin, B_prop]), dt_s)
+    Ad, Bd = zoh(A, np.hstack([B_lin, B_prop]), dt_s)
     p_cont = np.array(list(poles) + list(bias_poles))
     L = np.asarray(control.place(Ad.T, C.T, np.exp(p_cont * dt_s))).T
     thrust_offset = trim.thrust_n - simplified_thrust_n(trim.omega_radps, trim.u_mps, prop)
@@ -117,15 +125,36 @@ def design_observer_point(model: LinearModel, poles: tuple[float, ...], bias_pol
         f_trim=_trim_specific_force(model), omega_trim_radps=trim.omega_radps,
         Ad=Ad, Bd_lin=Bd[:, :3], Bd_prop=Bd[:, 3:], C=C, D_lin=D_lin, D_prop=D_prop, L=L,
         thrust_offset_n=thrust_offset, torque_offset_nm=torque_offset,
-        rotor_time_constant_s=motor.rotor_inertia_kgm2 / damping, poles_continuous=p_cont)
+        rotor_time_constant_s=motor.rotor_inertia_kgm2 / damping,
+        J_kin=_kinematics_jacobian(np.array([trim.u_mps, trim.v_mps, trim.w_mps, 0.0, 0.0, 0.0,
+                                             trim.phi_rad, trim.theta_rad])),
+        poles_continuous=p_cont)
+
+
+def kinematics(x: np.ndarray) -> np.ndarray:
+    """(8,) the gravity and rigid-body kinematic part of x' (paper eq. 1; the forces and
+    moments are left out): rows u, v, w, then zeros for p, q, r, then phi', theta'."""
+    u, v, w, p, q, r, phi, theta = x
+    sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
+    return np.array([-G0 * st + r * v - q * w, G0 * sf * ct + p * w - r * u,
+                     G0 * cf * ct + q * u - p * v, 0.0, 0.0, 0.0,
+                     p + (q * sf + r * cf) * st / ct, q * cf - r * sf])
+
+
+def _kinematics_jacobian(x0: np.ndarray, h: float = 1e-6) -> np.ndarray:
+    jac = np.zeros((8, 8))
+    for i in range(8):
+        e = np.zeros(8)
+        e[i] = h
+        jac[:, i] = (kinematics(x0 + e) - kinematics(x0 - e)) / (2 * h)
+    return jac
 
 
 def _trim_specific_force(model: LinearModel) -> np.ndarray:
     """Specific force in the trimmed flight: lift, drag and thrust balance gravity exactly."""
     t = model.trim
-    g = 9.80665
-    return np.array([g * math.sin(t.theta_rad), -g * math.cos(t.theta_rad) * math.sin(t.phi_rad),
-                     -g * math.cos(t.theta_rad) * math.cos(t.phi_rad)])
+    return np.array([G0 * math.sin(t.theta_rad), -G0 * math.cos(t.theta_rad) * math.sin(t.phi_rad),
+                     -G0 * math.cos(t.theta_rad) * math.cos(t.phi_rad)])
 
 
 @dataclass(frozen=True)
@@ -150,8 +179,12 @@ class StateEstimate:
 
     @property
     def gamma_rad(self) -> float:
-        """Climb slope theta - alpha (paper eq. 12), wings-level approximation."""
-        return self.theta_rad - math.atan2(self.w_mps, self.u_mps)
+        """Climb slope: asin of the vertical component of the air-relative velocity over its
+        magnitude (theta - alpha of eq. 12 when wings are level and there is no sideslip)."""
+        sf, cf = math.sin(self.phi_rad), math.cos(self.phi_rad)
+        st, ct = math.sin(self.theta_rad), math.cos(self.theta_rad)
+        climb = self.u_mps * st - (self.v_mps * sf + self.w_mps * cf) * ct
+        return math.asin(max(-1.0, min(1.0, climb / max(self.airspeed_mps, 1e-3))))
 
 
 class LuenbergerObserver:
@@ -221,7 +254,9 @@ class LuenbergerObserver:
             z = p.Ad @ z + p.Bd_lin @ (now - p.u_trim[:3]) + p.L @ innovation
             self.thrust_n = thrust_cmd_n
         self._prev = now
-        self.x = p.x_trim + z[:N_X]
+        dx = self.x - p.x_trim
+        residual = kinematics(self.x) - kinematics(p.x_trim) - p.J_kin @ dx
+        self.x = p.x_trim + z[:N_X] + self._dt * residual
         self.bias = z[N_X:]
         return self.estimate()
 
