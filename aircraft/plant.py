@@ -11,7 +11,7 @@ from __future__ import annotations
 import logging
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -205,11 +205,21 @@ class WingPlant:
         return Derivatives(x_dot=x_dot, specific_force_mps2=self._specific_force(),
                            altitude_rate_mps=f["velocities/h-dot-fps"] * FT)
 
-    def start(self, c: FlightCondition) -> None:
-        """Start a flight at condition ``c`` with the rotor at ``c.omega_radps``."""
+    def start(self, c: FlightCondition, wind_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+        """Start a flight at condition ``c`` (air-relative velocities) in a steady wind, with the
+        rotor at ``c.omega_radps``.
+
+        JSBSim's initial body velocities are relative to the ground, so the wind, rotated into
+        body axes, is added to them: the aircraft starts at its trim airspeed, not at trim
+        ground speed in a head- or tailwind.
+        """
+        wind_body = _ned_to_body(c.phi_rad, c.theta_rad, c.psi_rad) @ np.asarray(wind_ned_mps, float)
+        c = replace(c, u_mps=c.u_mps + wind_body[0], v_mps=c.v_mps + wind_body[1],
+                    w_mps=c.w_mps + wind_body[2])
         self._set_ic(c)
         if not self.fdm.run_ic():
             raise PlantError("JSBSim run_ic failed")
+        self.set_wind(*wind_ned_mps)  # after run_ic, which resets the wind
         self.omega_radps = c.omega_radps
         self.voltage_v = c.voltage_v
         self.thrust_n = c.thrust_n
@@ -231,12 +241,14 @@ class WingPlant:
         if level not in speeds_kt:
             raise ValueError(f"turbulence level {level!r}: one of {', '.join(speeds_kt)}")
         f = self.fdm
+        # JSBSim keeps a generator for the simulation and one for the atmosphere: seed both.
+        f["simulation/randomseed"] = seed
         f["atmosphere/randomseed"] = seed
         if level == "none":
             f["atmosphere/turb-type"] = 0
             return
         f["atmosphere/turb-type"] = 3
-        f["atmosphere/turbulence/milspec/windspeed_at_20ft_ft_sec"] = speeds_kt[level] * KT / FT
+        f["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = speeds_kt[level] * KT / FT
         f["atmosphere/turbulence/milspec/severity"] = {"light": 3, "moderate": 4, "severe": 6}[level]
 
     def hold_thrust(self, thrust_n: float | None, torque_nm: float = 0.0) -> None:
@@ -322,3 +334,12 @@ def _quat(f: jsbsim.FGFDMExec) -> tuple[float, float, float, float]:
     cy, sy = math.cos(psi / 2), math.sin(psi / 2)
     return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
             cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+
+
+def _ned_to_body(phi: float, theta: float, psi: float) -> np.ndarray:
+    """(3, 3) rotation of a NED vector into body axes (ZYX Euler angles)."""
+    cf, sf, ct, st, cp, sp = (math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta),
+                              math.cos(psi), math.sin(psi))
+    return np.array([[ct * cp, ct * sp, -st],
+                     [sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct],
+                     [cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct]])

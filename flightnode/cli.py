@@ -17,6 +17,7 @@ from aircraft.airframe import AirframeError, load_airframe
 from aircraft.trim import TrimError, ctrb_rank, linearise, name_modes, obsv_rank, trim_level
 from controller.design import DesignError, DesignOptions, build_design
 from flightnode.args import EXIT_USAGE, positive_float
+from flightnode.fly import add_fly
 from flightnode.mavlink_cli import add_subcommands
 
 class UsageError(ValueError):
@@ -164,6 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="slowest allowed closed-loop real part, 1/s (default 1)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_design)
+    add_fly(sub, positive_float)
     add_subcommands(sub)
     return parser
 

@@ -84,8 +84,7 @@ def fly_inprocess(design: Design, scenario: Scenario, options: RunOptions = RunO
                          f"IMU rate {imu_rate} Hz")
     af = design.airframe
     plant = WingPlant(af, dt_s=1.0 / options.physics_rate_hz)
-    plant.start(initial_condition(design, scenario))
-    plant.set_wind(*scenario.wind_ned_mps)
+    plant.start(initial_condition(design, scenario), scenario.wind_ned_mps)
     plant.set_turbulence(scenario.turbulence, options.seed)
     plant.thrust_scale = options.thrust_scale
     imu = ImuModel(options.imu, imu_rate, options.seed,

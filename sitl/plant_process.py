@@ -174,8 +174,7 @@ class SimWorld:
             x0, u_mps=x0.u_mps + d[0], v_mps=x0.v_mps + d[1], w_mps=x0.w_mps + d[2],
             p_radps=x0.p_radps + d[3], q_radps=x0.q_radps + d[4], r_radps=x0.r_radps + d[5],
             phi_rad=x0.phi_rad + d[6], theta_rad=x0.theta_rad + d[7])
-        self.plant.start(x0)
-        self.plant.set_wind(*options.wind_ned_mps)
+        self.plant.start(x0, options.wind_ned_mps)
         self.plant.set_turbulence(options.turbulence, options.seed)
         self.imu = ImuModel(options.imu, options.imu_rate_hz, options.seed)
         self._rng = np.random.default_rng([options.seed, 1])  # baro, mag, GPS: own stream

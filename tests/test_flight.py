@@ -50,3 +50,31 @@ def test_improved_observer_beats_the_baseline(paper_report, steps_report):
         est = report["estimation"]
         assert est["improved"]["u_rms_mps"] < est["baseline"]["u_rms_mps"]
     assert paper_report["estimation"]["improved"]["convergence_time_s"] < 2.0
+
+
+def test_cli_fly_json_csv_and_plot(tmp_path):
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+    csv, png = tmp_path / "run.csv", tmp_path / "run.png"
+    out = subprocess.run([sys.executable, "-m", "flightnode.cli", "fly", "--airframe", "wing",
+                          "--scenario", "paper", "--in-process", "--json", "--seed", "4",
+                          "--csv", str(csv), "--plot", str(png)],
+                         cwd=Path(__file__).resolve().parents[1], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    report = json.loads(out.stdout)
+    assert report["passed"] is True
+    assert all({"name", "value", "limit", "ok"} <= set(c) for c in report["claims"])
+    header = csv.read_text().splitlines()[0].split(",")
+    for column in ("t_s", "u_ref", "phi_ref", "gamma_ref", "u", "v", "w", "p", "q", "r", "phi",
+                   "theta", "gamma", "u_est", "v_est", "w_est", "p_est", "q_est", "r_est",
+                   "phi_est", "theta_est", "airspeed_mps", "alpha_rad", "altitude_m",
+                   "delta_left_rad", "delta_right_rad", "voltage_v", "omega_radps"):
+        assert column in header
+    rows = csv.read_text().splitlines()[1:]
+    assert len(rows) == 40 * 250
+    u = float(rows[-1].split(",")[header.index("u")])
+    assert 18.0 < u < 22.0   # absolute, not a deviation from trim
+    assert png.stat().st_size > 10_000
