@@ -62,10 +62,7 @@ class Command:
 class _LawPoint:
     x_trim: np.ndarray   # (8,)
     u_trim: np.ndarray   # (3,) dE*, dA*, F*
-    K: np.ndarray
-    K_i: np.ndarray
-    G: np.ndarray
-    C_c: np.ndarray
+    M: np.ndarray        # (3, 14) = [-K, G, -K_i], acting on (X^ - X*, R - Y*, z)
     y_trim: np.ndarray   # (3,)
 
 
@@ -73,7 +70,7 @@ def _law_point(p: PointDesign) -> _LawPoint:
     t = p.model.trim
     x = np.array([t.u_mps, t.v_mps, t.w_mps, 0.0, 0.0, 0.0, t.phi_rad, t.theta_rad])
     return _LawPoint(x_trim=x, u_trim=np.array([t.elevator_rad, t.aileron_rad, t.thrust_n]),
-                     K=p.K, K_i=p.K_i, G=p.G, C_c=p.C_c,
+                     M=np.hstack([-p.K, p.G, -p.K_i]),
                      y_trim=np.array([t.u_mps, t.phi_rad, t.theta_rad - t.alpha_rad]))
 
 
@@ -95,6 +92,8 @@ class UPhiGammaLaw:
         self.dt_s = dt_s
         self.integral = integral
         self._speeds = design.airspeeds_mps
+        self._lo, self._hi = float(self._speeds[0]), float(self._speeds[-1])
+        self._v = np.zeros(14)
         self._points = [_law_point(p) for p in design.points]
         self._design_points = design.points
         self.z = np.zeros(3)
@@ -109,16 +108,20 @@ class UPhiGammaLaw:
         self._Am, self._Bm = _zoh(nominal.model.A - nominal.model.B @ nominal.K,
                                   nominal.model.B @ nominal.G, dt_s)
         self.x_m = np.zeros(8)
+        self._climb: tuple[float, float] | None = None
 
-    def _prefilter(self, r: np.ndarray, y: np.ndarray) -> np.ndarray:
+    def _prefilter(self, r: tuple[float, float, float], y: np.ndarray) -> np.ndarray:
+        """The flown reference: moves towards ``r`` at the rates of ``self.rates``."""
         if self._flown is None:  # start from where the aircraft is
             self._flown = y.copy()
-        step = np.array([self.rates.u_mps2, self.rates.phi_radps, self.rates.gamma_radps]) * self.dt_s
-        self._flown = self._flown + np.clip(r - self._flown, -step, step)
-        return self._flown
+        f = self._flown
+        for i, rate in enumerate((self.rates.u_mps2, self.rates.phi_radps, self.rates.gamma_radps)):
+            step = rate * self.dt_s
+            f[i] += min(max(r[i] - f[i], -step), step)
+        return f
 
     def _point(self, airspeed_mps: float) -> tuple[_LawPoint, PointDesign]:
-        sigma = min(max(airspeed_mps, self._speeds[0]), self._speeds[-1])
+        sigma = min(max(airspeed_mps, self._lo), self._hi)
         if self._cur is not None and abs(sigma - self._sigma) < 0.05:
             return self._cur
         self._sigma = sigma
@@ -135,26 +138,29 @@ class UPhiGammaLaw:
 
     def gamma_limit_rad(self, airspeed_mps: float, ref: Reference) -> float:
         """The tighter of the stall protection (eq. 25) and the thrust-limited climb."""
-        _, dp = self._point(ref.u_mps)
-        climb = max_climb_slope_rad(self.design, dp, ref.u_mps)
+        if self._climb is None or self._climb[0] != ref.u_mps:
+            # The climb limit depends on the asked airspeed only: computed when it changes.
+            nearest = self._design_points[int(np.argmin(np.abs(self._speeds - ref.u_mps)))]
+            self._climb = (ref.u_mps, max_climb_slope_rad(self.design, nearest, ref.u_mps))
         stall = stall_limit_rad(self.design, airspeed_mps, ref.phi_rad, self.approach)
-        return min(climb, stall)
+        return min(self._climb[1], stall)
 
     def step(self, est: StateEstimate, ref: Reference) -> Command:
         af = self.design.airframe
         lp, dp = self._point(est.u_mps)
-        x = np.array([est.u_mps, est.v_mps, est.w_mps, est.p_radps, est.q_radps, est.r_radps,
-                      est.phi_rad, est.theta_rad])
         limit = self.gamma_limit_rad(est.u_mps, ref)
         gamma_ref = min(ref.gamma_rad, limit)
-        dx = x - lp.x_trim
         # gamma from the full kinematics (eq. 12 in a bank and with sideslip); u and phi direct.
         y = np.array([est.u_mps, est.phi_rad, est.gamma_rad])
-        r = self._prefilter(np.array([ref.u_mps, ref.phi_rad, gamma_ref]), y)
-        du = -lp.K @ dx + lp.G @ (r - lp.y_trim)
-        if self.integral:
-            du -= lp.K_i @ self.z
-        de, da, thrust = lp.u_trim + du
+        r = self._prefilter((ref.u_mps, ref.phi_rad, gamma_ref), y)
+        v = self._v
+        v[:8] = (est.u_mps, est.v_mps, est.w_mps, est.p_radps, est.q_radps, est.r_radps,
+                 est.phi_rad, est.theta_rad)
+        v[:8] -= lp.x_trim
+        v[8:11] = r
+        v[8:11] -= lp.y_trim
+        v[11:] = self.z if self.integral else 0.0
+        de, da, thrust = (lp.u_trim + lp.M @ v).tolist()
         u_air = max(est.u_mps, 1.0)
         thrust = max(thrust, 0.0)
         _, voltage = voltage_for_thrust_v(self.design, dp.observer.thrust_offset_n,

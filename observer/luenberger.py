@@ -134,7 +134,7 @@ def design_observer_point(model: LinearModel, poles: tuple[float, ...], bias_pol
 def kinematics(x: np.ndarray) -> np.ndarray:
     """(8,) the gravity and rigid-body kinematic part of x' (paper eq. 1; the forces and
     moments are left out): rows u, v, w, then zeros for p, q, r, then phi', theta'."""
-    u, v, w, p, q, r, phi, theta = x
+    u, v, w, p, q, r, phi, theta = x.tolist()
     sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
     return np.array([-G0 * st + r * v - q * w, G0 * sf * ct + p * w - r * u,
                      G0 * cf * ct + q * u - p * v, 0.0, 0.0, 0.0,
@@ -197,6 +197,7 @@ class LuenbergerObserver:
             raise ValueError(f"observer {kind!r}: one of {', '.join(KINDS)}")
         self.kind = kind
         self._speeds = np.asarray(airspeeds_mps, dtype=float)
+        self._lo, self._hi = float(self._speeds[0]), float(self._speeds[-1])
         self._points = points
         self._prop = prop
         self._motor = motor
@@ -212,12 +213,22 @@ class LuenbergerObserver:
 
     def point(self) -> ObserverPoint:
         """The observer matrices interpolated at the current airspeed estimate."""
-        sigma = min(max(self.x[0], self._speeds[0]), self._speeds[-1])
+        sigma = min(max(float(self.x[0]), self._lo), self._hi)
         if self._cur is not None and abs(sigma - self._sigma) < 0.05:
             return self._cur
         self._sigma = sigma
-        self._cur = interpolate_point(self._speeds, self._points, sigma)
-        return self._cur
+        p = interpolate_point(self._speeds, self._points, sigma)
+        self._cur = p
+        # z_{k+1} = (Ad - L C) z + Bd u_k + L y - L D u_{k-1}: one product with [z, u_k, y, u_{k-1}].
+        if self.kind == "improved":
+            Bd, D = p.Bd_prop, p.D_prop
+        else:
+            Bd, D = p.Bd_lin, p.D_lin
+        self._M = np.hstack([p.Ad - p.L @ p.C, Bd, p.L, -p.L @ D])
+        self._u_trim = p.u_trim[:Bd.shape[1]]
+        self._kin_trim = kinematics(p.x_trim)
+        self._rotor_gain = 1.0 - math.exp(-self._dt / p.rotor_time_constant_s)
+        return p
 
     def update(self, accel_mps2: np.ndarray, gyro_radps: np.ndarray, elevator_rad: float,
                aileron_rad: float, thrust_cmd_n: float, voltage_v: float) -> StateEstimate:
@@ -228,40 +239,45 @@ class LuenbergerObserver:
         Returns the estimate for t_{k+1}, which the law uses at the next sample.
         """
         p = self.point()
-        y = np.concatenate([np.asarray(accel_mps2) - p.f_trim, gyro_radps])
-        z = np.concatenate([self.x - p.x_trim, self.bias])
+        n_z = p.Ad.shape[0]
         if self.kind == "improved":
-            u_air = max(self.x[0], 1.0)
+            u_air = max(float(self.x[0]), 1.0)
             motor = self._motor
             omega_ss = omega_for_voltage(
                 voltage_v - motor.resistance_ohm * motor.kv_radps_per_v * p.torque_offset_nm,
                 u_air, self._prop, motor)
             thrust = simplified_thrust_n(self.omega_radps, u_air, self._prop) + p.thrust_offset_n
             torque = simplified_torque_nm(self.omega_radps, u_air, self._prop) + p.torque_offset_nm
-            now = np.array([elevator_rad, aileron_rad, thrust, torque])
-            prev = self._prev if self._prev is not None and len(self._prev) == 4 else now
-            prev = np.array([prev[0], prev[1], thrust, torque])  # F, Q: the rotor as it is now
-            innovation = y - p.C @ z - p.D_prop @ (prev - p.u_trim)
-            z = p.Ad @ z + p.Bd_prop @ (now - p.u_trim) + p.L @ innovation
+            now = (elevator_rad, aileron_rad, thrust, torque)
+            prev = self._prev if self._prev is not None else now
+            prev = (prev[0], prev[1], thrust, torque)  # F, Q: the rotor as it is now
             # The rotor follows the applied voltage with its own lag (eq. 10-11 dynamics).
-            self.omega_radps += (omega_ss - self.omega_radps) * (
-                1.0 - math.exp(-self._dt / p.rotor_time_constant_s))
+            self.omega_radps += (omega_ss - self.omega_radps) * self._rotor_gain
             self.thrust_n = thrust
         else:
-            now = np.array([elevator_rad, aileron_rad, thrust_cmd_n])
-            prev = self._prev if self._prev is not None and len(self._prev) == 3 else now
-            innovation = y - p.C @ z - p.D_lin @ (prev - p.u_trim[:3])
-            z = p.Ad @ z + p.Bd_lin @ (now - p.u_trim[:3]) + p.L @ innovation
+            now = (elevator_rad, aileron_rad, thrust_cmd_n)
+            prev = self._prev if self._prev is not None else now
             self.thrust_n = thrust_cmd_n
+        m = len(now)
+        w = np.empty(n_z + 2 * m + 6)
+        w[:N_X] = self.x - p.x_trim
+        w[N_X:n_z] = self.bias
+        w[n_z:n_z + m] = now
+        w[n_z:n_z + m] -= self._u_trim
+        w[n_z + m:n_z + m + 3] = accel_mps2
+        w[n_z + m:n_z + m + 3] -= p.f_trim
+        w[n_z + m + 3:n_z + m + 6] = gyro_radps
+        w[n_z + m + 6:] = prev
+        w[n_z + m + 6:] -= self._u_trim
+        z = self._M @ w
         self._prev = now
-        dx = self.x - p.x_trim
-        residual = kinematics(self.x) - kinematics(p.x_trim) - p.J_kin @ dx
+        residual = kinematics(self.x) - self._kin_trim - p.J_kin @ w[:N_X]
         self.x = p.x_trim + z[:N_X] + self._dt * residual
         self.bias = z[N_X:]
         return self.estimate()
 
     def estimate(self) -> StateEstimate:
-        x = self.x
+        x = self.x.tolist()
         return StateEstimate(u_mps=x[0], v_mps=x[1], w_mps=x[2], p_radps=x[3], q_radps=x[4],
                              r_radps=x[5], phi_rad=x[6], theta_rad=x[7],
                              gyro_bias_radps=tuple(self.bias) if len(self.bias) else (0.0, 0.0, 0.0),
