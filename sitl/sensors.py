@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 G0 = 9.80665
+_BLOCK = 1024   # samples whose errors are drawn together (one generator call per block)
 
 
 @dataclass(frozen=True)
@@ -47,11 +48,24 @@ class ImuModel:
         self.gyro_bias = self._rng.normal(0.0, spec.gyro_turn_on_bias_radps, 3)
         self._walk_a = spec.accel_bias_walk_mps2_rts * math.sqrt(self.dt_s)
         self._walk_g = spec.gyro_bias_walk_radps_rts * math.sqrt(self.dt_s)
+        self._refill()
+
+    def _refill(self) -> None:
+        """Draw the next block of errors at once: white noise plus the biases' random walk."""
+        n = self._rng.standard_normal((_BLOCK, 12))
+        accel_bias = self.accel_bias + np.cumsum(self._walk_a * n[:, 6:9], axis=0)
+        gyro_bias = self.gyro_bias + np.cumsum(self._walk_g * n[:, 9:12], axis=0)
+        self._accel_err = (accel_bias + self._sa * n[:, 0:3]).tolist()
+        self._gyro_err = (gyro_bias + self._sg * n[:, 3:6]).tolist()
+        self._accel_bias_block, self._gyro_bias_block = accel_bias, gyro_bias
+        self._k = 0
 
     def sample(self, accel_true_mps2, gyro_true_radps) -> tuple[np.ndarray, np.ndarray]:
-        n = self._rng.standard_normal(12)
-        self.accel_bias = self.accel_bias + self._walk_a * n[6:9]
-        self.gyro_bias = self.gyro_bias + self._walk_g * n[9:12]
-        accel = np.asarray(accel_true_mps2) + self.accel_bias + self._sa * n[0:3]
-        gyro = np.asarray(gyro_true_radps) + self.gyro_bias + self._sg * n[3:6]
-        return accel, gyro
+        if self._k == _BLOCK:
+            self.accel_bias, self.gyro_bias = self._accel_bias_block[-1], self._gyro_bias_block[-1]
+            self._refill()
+        ea, eg = self._accel_err[self._k], self._gyro_err[self._k]
+        self._k += 1
+        a, g = accel_true_mps2, gyro_true_radps
+        return (np.array((a[0] + ea[0], a[1] + ea[1], a[2] + ea[2])),
+                np.array((g[0] + eg[0], g[1] + eg[1], g[2] + eg[2])))
