@@ -1,0 +1,31 @@
+"""Scenario sensitivity: the propeller as airspeed probe and what fools it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controller.design import build_design
+from flightnode.sensitivity import ACCEL_BIASES_MPS2, run_sensitivity
+
+
+@pytest.fixture(scope="module")
+def report(wing):
+    return run_sensitivity(build_design(wing), seed=5)
+
+
+def test_accelerometer_bias_biases_airspeed_linearly(report):
+    rows = [r for r in report["rows"] if r["what"].startswith("accel")]
+    errors = np.array([r["u_error_mps"] for r in rows])
+    assert [r["value"] for r in rows] == list(ACCEL_BIASES_MPS2)
+    assert np.all(np.diff(errors) < 0.0)          # more x-bias, lower u^ (thrust-minus-drag)
+    slope = report["measured_slope_u_per_fx_s"]
+    assert -6.0 < slope < -1.5                    # of the order of 1 / X_u
+    fit = np.polyval(np.polyfit(ACCEL_BIASES_MPS2, errors, 1), ACCEL_BIASES_MPS2)
+    assert np.max(np.abs(fit - errors)) < 0.03    # linear, as the steady-state argument says
+
+
+def test_thrust_model_error_biases_airspeed_both_ways(report):
+    weaker, stronger = [r for r in report["rows"] if r["what"].startswith("thrust")]
+    assert weaker["value"] < 0 < stronger["value"]
+    assert weaker["u_error_mps"] > 0.05 and stronger["u_error_mps"] < -0.05
