@@ -6,6 +6,11 @@ HEARTBEAT, then answers every HIL_SENSOR with one HIL_ACTUATOR_CONTROLS computed
 position display only; HIL_STATE_QUATERNION (truth) is ignored.  References follow a
 scenario's schedule on simulated time, read from ``time_usec``.
 
+With ``record`` the node also runs the other observer kind in shadow on the same samples and
+commands (as the in-process harness does) and writes, per answered HIL_SENSOR and keyed by its
+``time_usec``, the IMU sample it received, both estimates (those the law used at that tick) and
+the law's flight-path terms: :data:`NODE_RECORD_COLUMNS`, read back by :func:`read_node_record`.
+
 The plant ends a normal run with a HEARTBEAT in MAV_STATE_POWEROFF; a link that closes or
 goes silent without it is a plant failure and the node exits with EXIT_LINK_FAILURE.
 """
@@ -20,6 +25,7 @@ import resource
 import signal
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink2
@@ -29,6 +35,7 @@ from aircraft.plant import HOME_ALT_M
 from controller.design import DesignOptions, build_design
 from controller.flight_controller import FlightController
 from controller.scenarios import SCENARIOS
+from observer.luenberger import KINDS, LuenbergerObserver
 from link.hil import (
     HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP,
     MAV_MODE_FLAG_SAFETY_ARMED,
@@ -39,6 +46,7 @@ from link.hil import (
     UPDATED_GYRO,
     pack_heartbeat,
 )
+from link import record
 from link.mav import FrameParser, new_mavlink, pack_message
 from link.tlog import TlogWriter
 from link.transport import (
@@ -59,6 +67,17 @@ MAV_STATE_ACTIVE = mavlink2.MAV_STATE_ACTIVE
 MAV_STATE_POWEROFF = mavlink2.MAV_STATE_POWEROFF
 ARMED_MODE = MAV_MODE_FLAG_SAFETY_ARMED | mavlink2.MAV_MODE_FLAG_HIL_ENABLED
 
+_ESTIMATED = ("u", "v", "w", "p", "q", "r", "phi", "theta")
+#: one row per answered HIL_SENSOR; estimates are those the law used at that tick (before the
+#: update with its sample); NaN where nothing was computed (no command yet)
+NODE_RECORD_COLUMNS = (
+    ("time_usec", "accel_x", "accel_y", "accel_z", "gyro_x", "gyro_y", "gyro_z",
+     "u_ref", "phi_ref", "gamma_ref")
+    + tuple(f"{c}_est" for c in _ESTIMATED) + ("gamma_est",)
+    + tuple(f"{c}_est_shadow" for c in _ESTIMATED) + ("gamma_est_shadow",)
+    + ("gamma_flown", "gamma_limit", "gamma_clipped", "engaged", "sample_used")
+)
+
 
 @dataclass(frozen=True)
 class NodeOptions:
@@ -76,6 +95,7 @@ class NodeOptions:
     plant_system_id: int = PLANT_SYSTEM_ID
     status_interval_s: float | None = None
     spin_s: float = 0.002                    # poll this long before blocking (lockstep latency)
+    record: str | None = None                # .npz of the estimates per tick (runs the shadow)
 
     def __post_init__(self) -> None:
         if self.scenario is not None and self.scenario not in SCENARIOS:
@@ -86,6 +106,8 @@ class NodeOptions:
             raise ValueError(f"the ground-station link is UDP, got {self.gcs!r}")
         if not (math.isfinite(self.timeout_s) and self.timeout_s > 0.0):
             raise ValueError(f"timeout must be a positive number of seconds, got {self.timeout_s}")
+        if self.record is not None and Path(self.record).suffix != ".npz":
+            raise ValueError(f"the node's record is a .npz file, got {self.record!r}")
 
 
 @dataclass
@@ -118,6 +140,15 @@ class FlightNode:
         design = build_design(airframe, DesignOptions(method=options.method,
                                                       airspeed_mps=options.airspeed_mps))
         self.controller = FlightController(design, observer=options.observer)
+        self.shadow: LuenbergerObserver | None = None
+        self.rows: list[tuple] | None = None
+        self._pending: tuple | None = None
+        if options.record:
+            self.rows = []
+            self.shadow = LuenbergerObserver(
+                design.airspeeds_mps, [p.observer for p in design.points],
+                next(k for k in KINDS if k != options.observer), design.propeller,
+                airframe.motor, self.controller.dt_s, design.design_index)
         self.trim_u_mps = design.nominal.model.trim.u_mps
         self.scenario = SCENARIOS[options.scenario] if options.scenario else None
         self.elevon_max_rad = airframe.elevon_max_rad
@@ -169,6 +200,8 @@ class FlightNode:
             for closable in (conn, gcs, tlog):
                 if closable is not None:
                     closable.close()
+        if opts.record:
+            self._write_record(code, reason)
         if code == EXIT_OK:
             log.info("node: %s", reason)
         else:
@@ -176,6 +209,15 @@ class FlightNode:
         return NodeResult(code, reason, self.samples, self.sim_time_s, self.controller.rejected_samples,
                           dataclasses.asdict(self.parser.stats),
                           resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
+
+    def _write_record(self, code: int, reason: str) -> None:
+        meta = {"exit_code": code, "reason": reason, "observer": self.options.observer,
+                "shadow": self.shadow.kind if self.shadow else None, "scenario": self.options.scenario,
+                "samples": self.samples, "rejected_samples": self.controller.rejected_samples}
+        try:
+            write_node_record(self.options.record, self.rows or [], meta)
+        except OSError as exc:
+            log.error("node: cannot write the record %s: %s", self.options.record, exc)
 
     def _send_disarmed(self, conn, tlog) -> None:
         if conn is None or conn.closed:
@@ -207,6 +249,8 @@ class FlightNode:
                 if mid == MSG_ID_HIL_SENSOR:
                     frame = respond(m)
                     conn.send(frame)
+                    if self._pending is not None:
+                        self._record_pending()
                     if tlog:
                         tlog.write(frame, _now_usec())
                 elif mid == MSG_ID_HIL_GPS:
@@ -240,13 +284,19 @@ class FlightNode:
         ctl = self.controller
         if self.scenario is not None:
             ctl.set_reference(self.scenario.reference(t_s, self.trim_u_mps))
+        est, engaged = ctl.estimate, ctl.engaged  # what the law uses at this tick (for the record)
+        used = False
         if m.fields_updated & (UPDATED_ACCEL | UPDATED_GYRO) == UPDATED_ACCEL | UPDATED_GYRO:
+            rejected = ctl.rejected_samples
             try:
                 cmd = ctl.step((m.xacc, m.yacc, m.zacc), (m.xgyro, m.ygyro, m.zgyro))
+                used = ctl.rejected_samples == rejected
             except ValueError:  # a non-finite first sample: nothing to hold yet
                 cmd = None
         else:  # no new IMU data in this frame: hold the last command
             cmd = ctl.last_command
+        if self.rows is not None:  # recorded once the command is on its way (off the lockstep path)
+            self._pending = (m, est, engaged, cmd, used)
         self.samples += 1
         c = self._controls
         if cmd is None:
@@ -261,6 +311,29 @@ class FlightNode:
             self.last_voltage_v = cmd.voltage_v
         msg = self.mav.hil_actuator_controls_encode(t_usec, c, mode, HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP)
         return pack_message(self.mav, msg)
+
+    def _record_pending(self) -> None:
+        """The record row of the tick just answered; then the shadow observer's update with the
+        same sample and command as the flying one (the row holds its estimate before it)."""
+        m, est, engaged, cmd, used = self._pending
+        self._pending = None
+        shadow_est = self.shadow.estimate()
+        if used:
+            self.shadow.update((m.xacc, m.yacc, m.zacc), (m.xgyro, m.ygyro, m.zgyro),
+                               cmd.elevator_rad, cmd.aileron_rad, cmd.thrust_cmd_n, cmd.voltage_v)
+        ref = self.controller.reference
+        nan = math.nan
+        flown = (nan, nan, nan) if cmd is None else (cmd.gamma_ref_rad, cmd.gamma_limit_rad,
+                                                     float(cmd.gamma_clipped))
+        e, s = est, shadow_est
+        self.rows.append((
+            m.time_usec, m.xacc, m.yacc, m.zacc, m.xgyro, m.ygyro, m.zgyro,
+            ref.u_mps, ref.phi_rad, ref.gamma_rad,
+            e.u_mps, e.v_mps, e.w_mps, e.p_radps, e.q_radps, e.r_radps, e.phi_rad, e.theta_rad,
+            e.gamma_rad,
+            s.u_mps, s.v_mps, s.w_mps, s.p_radps, s.q_radps, s.r_radps, s.phi_rad, s.theta_rad,
+            s.gamma_rad,
+            *flown, float(engaged), float(used)))
 
     def _telemetry(self, heartbeat: bool) -> bytes:
         """HEARTBEAT (1 Hz), ATTITUDE, GLOBAL_POSITION_INT, VFR_HUD for the ground station."""
@@ -292,6 +365,14 @@ class FlightNode:
         out += pack_message(mav, mav.vfr_hud_encode(e.airspeed_mps, groundspeed, int(heading_deg) % 360,
                                                     min(max(throttle, 0), 100), alt_m, climb))
         return out
+
+
+def write_node_record(path: str, rows: list[tuple], meta: dict) -> None:
+    """The node's record: :data:`NODE_RECORD_COLUMNS` plus ``meta`` (``link.record``)."""
+    record.write_record(path, NODE_RECORD_COLUMNS, rows, meta)
+
+
+read_node_record = record.read_record
 
 
 def _now_usec() -> int:

@@ -1,4 +1,10 @@
-"""``flightnode fly``: fly a scenario, print its summary table, save JSON / CSV / plots."""
+"""``flightnode fly``: fly a scenario, print its summary table, save JSON / CSV / plots.
+
+By default the flight is flown over MAVLink by two processes in lockstep (the plant and the
+flight node, :mod:`flightnode.mavlink_fly`); ``--in-process`` flies the same world and
+controller in this process (:func:`flightnode.harness.fly_inprocess`). Both give the same
+:class:`FlightLog`, hence the same metrics, JSON, CSV and plots (equal within the noise).
+"""
 
 from __future__ import annotations
 
@@ -10,8 +16,12 @@ import sys
 from aircraft.airframe import load_airframe
 from controller.design import DesignOptions, build_design
 from controller.scenarios import SCENARIOS
+from flightnode.args import EXIT_USAGE
 from flightnode.harness import FlightLog, RunOptions, fly_inprocess
 from flightnode.metrics import evaluate
+
+EXIT_FLY_FAILED = 3
+"""The MAVLink flight could not be flown to its end (a process failed or timed out)."""
 
 
 def _table(rows, header) -> str:
@@ -24,7 +34,8 @@ def _table(rows, header) -> str:
 
 def summary(report: dict) -> str:
     deg = math.degrees
-    out = [f"Scenario {report['scenario']} ({report['observer']} observer flying): "
+    over = {"mavlink": ", over MAVLink", "in-process": ", in-process"}.get(report.get("transport"), "")
+    out = [f"Scenario {report['scenario']} ({report['observer']} observer flying{over}): "
            f"{report['sim_time_s']:.1f} s simulated in {report['wall_time_s']:.1f} s "
            f"({report['realtime_factor']:.1f}x real time)", ""]
     rows = [(s["segment"], s["output"], f"{s['step']:+.3f}", f"{s['settling_time_s']:.2f}",
@@ -91,20 +102,38 @@ def plot(log: FlightLog, path: str) -> None:
 
 
 def cmd_fly(args: argparse.Namespace) -> int:
+    if args.log and args.in_process:
+        print("flightnode fly: error: --log records the MAVLink link; it needs the MAVLink path "
+              "(drop --in-process)", file=sys.stderr)
+        return EXIT_USAGE
     frame = load_airframe(args.airframe)
     design = build_design(frame, DesignOptions(method=args.design, airspeed_mps=args.airspeed))
+    if args.scenario == "sensitivity":
+        return _cmd_sensitivity(args, design)
     scenario = SCENARIOS[args.scenario]
 
     def progress(t: float, total: float) -> None:
         if not args.json:
             print(f"\r  flying {scenario.name}: {t:5.1f} / {total:.0f} s", end="", file=sys.stderr, flush=True)
 
-    log = fly_inprocess(design, scenario, RunOptions(observer=args.observer, seed=args.seed),
-                        progress=progress)
+    options = RunOptions(observer=args.observer, seed=args.seed)
+    if args.in_process:
+        log = fly_inprocess(design, scenario, options, progress=progress)
+    else:
+        from flightnode.mavlink_fly import FlyError, MavlinkOptions, fly_mavlink
+        try:
+            log = fly_mavlink(design, scenario, options,
+                              MavlinkOptions(tlog=args.log), progress=progress)
+        except FlyError as exc:
+            if not args.json:
+                print(file=sys.stderr)
+            print(f"flightnode fly: {exc}", file=sys.stderr)
+            return EXIT_FLY_FAILED
     if not args.json:
         print(file=sys.stderr)
     report = evaluate(log, design)
     report["design"] = args.design
+    report["transport"] = "in-process" if args.in_process else "mavlink"
     if args.csv:
         log.write_csv(args.csv)
     if args.plot:
@@ -113,23 +142,42 @@ def cmd_fly(args: argparse.Namespace) -> int:
         print(json.dumps(report, default=float))
     else:
         print(summary(report))
-        for what, path in (("CSV", args.csv), ("plot", args.plot)):
+        for what, path in (("CSV", args.csv), ("plot", args.plot), ("MAVLink log", args.log)):
             if path:
                 print(f"{what} saved to {path}")
     return 0 if report["passed"] else 1
+
+
+def _cmd_sensitivity(args: argparse.Namespace, design) -> int:
+    """The sweep of ``flightnode.sensitivity``: many short level flights, in one process (its
+    plant propeller is deliberately off its table, which a plant process cannot be told)."""
+    from flightnode import sensitivity
+    report = sensitivity.run_sensitivity(design, seed=args.seed, observer=args.observer)
+    if args.plot:
+        sensitivity.plot(report, args.plot)
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print(sensitivity.summary(report))
+        if args.plot:
+            print(f"plot saved to {args.plot}")
+    return 0
 
 
 def add_fly(sub: argparse._SubParsersAction, positive_float) -> None:
     p = sub.add_parser("fly", help="fly a scenario in closed loop and check its claims")
     p.add_argument("--airframe", default="wing")
     p.add_argument("--airspeed", type=positive_float, default=15.0, metavar="M_S")
-    p.add_argument("--scenario", choices=sorted(SCENARIOS), required=True)
+    p.add_argument("--scenario", choices=sorted(SCENARIOS) + ["sensitivity"], required=True)
     p.add_argument("--in-process", action="store_true",
-                   help="plant and controller in this process (the only mode so far)")
+                   help="plant and controller in this process (fast) instead of two processes "
+                        "over MAVLink (the default)")
     p.add_argument("--observer", choices=("improved", "baseline"), default="improved")
     p.add_argument("--design", choices=("lqr", "poles"), default="lqr")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE.png")
     p.add_argument("--csv", metavar="FILE.csv")
+    p.add_argument("--log", metavar="FILE.tlog",
+                   help="record every MAVLink message both ways (MAVLink path only)")
     p.set_defaults(func=cmd_fly)

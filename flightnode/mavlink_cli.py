@@ -134,7 +134,8 @@ def cmd_node(args: argparse.Namespace) -> int:
                            observer=args.observer, scenario=args.scenario, hil=args.hil,
                            gcs=None if args.gcs == "none" else args.gcs, timeout_s=args.timeout,
                            connect_timeout_s=args.connect_timeout, tlog=args.log,
-                           status_interval_s=args.status, spin_s=max(args.spin, 0.0))
+                           status_interval_s=args.status, spin_s=max(args.spin, 0.0),
+                           record=args.record)
     except ValueError as exc:
         _say(f"flightnode node: error: {exc}", sys.stderr)
         return EXIT_USAGE
@@ -180,6 +181,8 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--gcs", default="udp:127.0.0.1:14550",
                    help="ground-station endpoint (default udp:127.0.0.1:14550; 'none' to disable)")
     p.add_argument("--log", default=None, metavar="FILE.tlog", help="record every MAVLink message both ways")
+    p.add_argument("--record", default=None, metavar="FILE.npz",
+                   help="IMU samples received and estimates (flying and shadow observer) per tick")
     p.set_defaults(func=cmd_node)
 
     p = sub.add_parser("sitl", help="plant + flight node, a ground station can connect")

@@ -20,12 +20,10 @@ import dataclasses
 import json
 import logging
 import math
-import os
 import resource
 import signal
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -50,6 +48,7 @@ from link.hil import (
     pack_hil_state_quaternion,
     validate_actuator_controls,
 )
+from link import record
 from link.mav import FrameParser, new_mavlink, pack_message
 from link.transport import (
     Endpoint, HilConnection, HilServer, LinkTimeout, PeerClosed, parse_endpoint, wait_messages,
@@ -656,30 +655,8 @@ def _stats_text(stats: dict) -> str:
 
 
 def write_record(path: str, rows: list[tuple], meta: dict) -> None:
-    """Truth per tick to ``.npz`` (columns + ``meta`` JSON) or ``.csv`` (``# meta`` first line)."""
-    data = np.array(rows, dtype=float).reshape(-1, len(RECORD_COLUMNS))
-    p = Path(path)
-    tmp = p.with_name(p.name + ".tmp")
-    if p.suffix == ".csv":
-        with open(tmp, "w") as f:
-            f.write("# " + json.dumps(meta) + "\n")
-            f.write(",".join(RECORD_COLUMNS) + "\n")
-            np.savetxt(f, data, delimiter=",", fmt="%.9g")
-    else:
-        with open(tmp, "wb") as f:
-            np.savez(f, meta=json.dumps(meta), **{c: data[:, i] for i, c in enumerate(RECORD_COLUMNS)})
-    os.replace(tmp, p)
+    """Truth per tick (:data:`RECORD_COLUMNS`) to ``.npz`` or ``.csv`` (``link.record``)."""
+    record.write_record(path, RECORD_COLUMNS, rows, meta)
 
 
-def read_record(path: str) -> tuple[dict[str, np.ndarray], dict]:
-    """(columns, meta) of a record written by :func:`write_record`."""
-    p = Path(path)
-    if p.suffix == ".csv":
-        with open(p) as f:
-            meta = json.loads(f.readline()[2:])
-            header = f.readline().strip().split(",")
-            data = np.loadtxt(f, delimiter=",", ndmin=2).reshape(-1, len(header))
-        return {c: data[:, i] for i, c in enumerate(header)}, meta
-    with np.load(p) as z:
-        meta = json.loads(str(z["meta"]))
-        return {c: z[c] for c in RECORD_COLUMNS}, meta
+read_record = record.read_record

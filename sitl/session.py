@@ -57,7 +57,7 @@ def _die_with_parent() -> None:
         pass  # not Linux: Ctrl-C and child death are still handled by the session
 
 
-class _Child:
+class Child:
     """One child process whose stdout is read by a thread (STATUS lines kept, others echoed)."""
 
     def __init__(self, name: str, argv: list[str], out: TextIO) -> None:
@@ -142,7 +142,7 @@ def _status_line(plant: dict, node: dict) -> str:
             f"{node.get('mode', '-')} | lag {f(plant, 'lag_s', '.2f')} s | rejected {plant.get('rejected', 0)}")
 
 
-def _settle(plant: _Child, node: _Child, grace_s: float) -> int:
+def _settle(plant: Child, node: Child, grace_s: float) -> int:
     """One child ended: give the other ``grace_s`` to end on its own; the session's exit code.
 
     A plant that reached its duration says goodbye and the node then exits 0 too; a node
@@ -167,11 +167,11 @@ def run_session(o: SessionOptions, out: TextIO = sys.stdout) -> int:
     plant = node = None
     code = 0
     try:
-        plant = _Child("plant", _plant_argv(o), out)
+        plant = Child("plant", _plant_argv(o), out)
         if not plant.listening_event.wait(o.start_timeout_s) or plant.listening is None:
             out.write("sitl: the plant did not start its HIL server\n")
             return EXIT_CHILD_FAILED
-        node = _Child("node", _node_argv(o, plant.listening), out)
+        node = Child("node", _node_argv(o, plant.listening), out)
         out.write(f"sitl: plant on {plant.listening}; a ground station connects on {o.gcs} "
                   "(QGroundControl listens there by default); Ctrl-C stops\n")
         out.flush()

@@ -1,0 +1,189 @@
+"""Fly a scenario over MAVLink: the plant and the flight node as two processes in lockstep.
+
+``fly_mavlink`` starts ``flightnode plant`` (JSBSim, the scenario's initial state and
+atmosphere, ``--record`` of the truth per tick) and ``flightnode node`` (observer + law,
+``--record`` of what it received and estimated per tick, the other observer in shadow), lets
+them fly the scenario over TCP loopback, then merges the two records tick by tick into the
+:class:`~flightnode.harness.FlightLog` the in-process harness gives, so that
+``flightnode.metrics.evaluate``, the CSV and the plots are the same code for both paths.
+
+What comes from where: truth, applied actuators and the airspeed/alpha/altitude columns from
+the plant; references, estimates (flying and shadow), the law's flight-path terms and the IMU
+samples as received from the node.  Neither side sees the other's record during the flight.
+Every wait is bounded, and both children are stopped on any error.
+"""
+
+from __future__ import annotations
+
+import io
+import logging
+import signal
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from aircraft.airframe import AIRCRAFT_ROOT
+from controller.design import Design, DesignOptions
+from controller.node import read_node_record
+from controller.scenarios import SCENARIOS, Scenario
+from flightnode.harness import CSV_COLUMNS, TRUTH_COLUMNS, FlightLog, RunOptions
+from sitl.plant_process import read_record
+from sitl.session import Child
+
+log = logging.getLogger(__name__)
+
+# FlightLog column -> plant record column (the rest of the plant's columns share their names)
+_TRUTH_NAMES = {"u": "u_mps", "v": "v_mps", "w": "w_mps", "p": "p_radps", "q": "q_radps",
+                "r": "r_radps", "phi": "phi_rad", "theta": "theta_rad", "gamma": "gamma_rad"}
+assert set(_TRUTH_NAMES) == set(TRUTH_COLUMNS) | {"gamma"}
+
+
+class FlyError(RuntimeError):
+    """The MAVLink flight could not be flown to its end (a child failed, timed out, or left no
+    usable record)."""
+
+
+@dataclass(frozen=True)
+class MavlinkOptions:
+    """How the two processes are started and bounded (wall-clock seconds)."""
+
+    tlog: str | None = None            # the node's .tlog: every MAVLink message both ways
+    timeout_s: float = 3.0             # each side's wait for each message of the other
+    start_timeout_s: float = 60.0      # plant start-up (design, JSBSim) until it listens
+    stop_grace_s: float = 5.0
+    min_realtime_factor: float = 0.5   # the whole run is abandoned below this pace
+    record_dir: str | None = None      # keep the two records there (default: a temporary dir)
+
+
+def _argv(command: str, *args: str) -> list[str]:
+    return [sys.executable, "-m", "flightnode.cli", command, *map(str, args)]
+
+
+def _check_supported(design: Design, scenario: Scenario, options: RunOptions) -> None:
+    """The children rebuild airframe, design and scenario from their names on the command line
+    and the plant draws its IMU from the seed: refuse what a command line cannot carry, rather
+    than fly something else."""
+    if design.airframe.folder.resolve() != (AIRCRAFT_ROOT / design.airframe.name).resolve():
+        raise ValueError(f"airframe {design.airframe.name!r} is not one of {AIRCRAFT_ROOT}")
+    if SCENARIOS.get(scenario.name) != scenario:
+        raise ValueError(f"scenario {scenario.name!r} is not one of the named scenarios")
+    d = design.options
+    if d != DesignOptions(method=d.method, airspeed_mps=d.airspeed_mps):
+        raise ValueError("over MAVLink the design must use the default options "
+                         "(method and airspeed aside)")
+    default = RunOptions()
+    for name in ("imu", "accel_bias_mps2", "thrust_scale"):
+        if getattr(options, name) != getattr(default, name):
+            raise ValueError(f"RunOptions.{name} is not supported over MAVLink (in-process only)")
+
+
+def fly_mavlink(design: Design, scenario: Scenario, options: RunOptions = RunOptions(),
+                mav: MavlinkOptions = MavlinkOptions(),
+                progress: Callable[[float, float], None] | None = None) -> FlightLog:
+    """Fly ``scenario`` with a plant and a flight node process; the merged log of every tick."""
+    _check_supported(design, scenario, options)
+    with tempfile.TemporaryDirectory(prefix="flightnode-fly-") as tmp:
+        where = Path(mav.record_dir) if mav.record_dir else Path(tmp)
+        where.mkdir(parents=True, exist_ok=True)
+        plant_record = where / f"{scenario.name}-plant.npz"
+        node_record = where / f"{scenario.name}-node.npz"
+        _run_children(design, scenario, options, mav, plant_record, node_record, progress)
+        return merge_records(str(plant_record), str(node_record), design, scenario)
+
+
+def _run_children(design: Design, scenario: Scenario, options: RunOptions, mav: MavlinkOptions,
+                  plant_record: Path, node_record: Path,
+                  progress: Callable[[float, float], None] | None) -> None:
+    d = design.options
+    plant_argv = _argv("plant", "--airframe", design.airframe.name, "--airspeed", repr(d.airspeed_mps),
+                       "--hil", "tcp:127.0.0.1:0", "--lockstep", "--scenario", scenario.name,
+                       "--duration", repr(scenario.duration_s), "--seed", options.seed,
+                       "--imu-rate", repr(d.imu_rate_hz), "--physics-rate", repr(options.physics_rate_hz),
+                       "--record", plant_record, "--timeout", repr(mav.timeout_s),
+                       "--connect-timeout", repr(mav.start_timeout_s), "--status", "0.5")
+    out = io.StringIO()  # the children's stdout, shown only when something fails
+    plant = node = None
+    previous = None
+    if threading.current_thread() is threading.main_thread():  # SIGTERM: stop both, then end
+        previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        plant = Child("plant", plant_argv, out)
+        if not plant.listening_event.wait(mav.start_timeout_s) or plant.listening is None:
+            raise FlyError(f"the plant did not start its HIL server within {mav.start_timeout_s:g} s")
+        node_argv = _argv("node", "--airframe", design.airframe.name, "--airspeed", repr(d.airspeed_mps),
+                          "--method", d.method, "--observer", options.observer,
+                          "--scenario", scenario.name, "--hil", plant.listening, "--gcs", "none",
+                          "--record", node_record, "--timeout", repr(mav.timeout_s),
+                          "--connect-timeout", repr(mav.start_timeout_s),
+                          *(("--log", mav.tlog) if mav.tlog else ()))
+        node = Child("node", node_argv, out)
+        deadline = (time.monotonic() + mav.start_timeout_s
+                    + scenario.duration_s / mav.min_realtime_factor + 2 * mav.timeout_s)
+        shown = None
+        while plant.alive() or node.alive():
+            if time.monotonic() > deadline:
+                raise FlyError(f"the flight did not end in time (slower than "
+                               f"{mav.min_realtime_factor:g}x real time)")
+            time.sleep(0.05)
+            t_s = plant.status.get("t_s")
+            if progress is not None and t_s is not None and t_s != shown:
+                shown = t_s
+                progress(t_s, scenario.duration_s)
+        codes = {c.name: c.proc.returncode for c in (plant, node)}
+        if any(codes.values()):
+            raise FlyError("the MAVLink flight failed (exit codes "
+                           + ", ".join(f"{k} {v}" for k, v in codes.items()) + ")")
+    except FlyError as exc:
+        text = out.getvalue().strip()
+        raise FlyError(f"{exc}" + (f"\n{text}" if text else "")) from None
+    finally:
+        if previous is not None:  # a second SIGTERM must not cut the (bounded) stop short
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        for child in (plant, node):  # plant first: it tells the node the run is over
+            if child is not None:
+                child.stop(mav.stop_grace_s)
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+    log.info("MAVLink flight of %s done:\n%s", scenario.name, out.getvalue().strip())
+
+
+def _raise_terminated(signum: int, _frame: object) -> None:
+    raise FlyError(f"stopped by {signal.Signals(signum).name}")
+
+
+def merge_records(plant_path: str, node_path: str, design: Design, scenario: Scenario) -> FlightLog:
+    """One FlightLog row per tick both records hold, from the plant's truth and the node's
+    estimates (matched on the tick of ``time_usec``)."""
+    truth, plant_meta = read_record(plant_path)
+    est, node_meta = read_node_record(node_path)
+    rate = design.options.imu_rate_hz
+    ticks = np.rint(truth["time_s"] * rate).astype(np.int64)
+    node_ticks = np.rint(est["time_usec"] * 1e-6 * rate).astype(np.int64)
+    if len(ticks) == 0:
+        raise FlyError(f"the plant recorded no tick ({plant_path})")
+    if np.any(np.diff(node_ticks) <= 0) or np.any(np.diff(ticks) != 1):
+        raise FlyError("the records are not one row per consecutive tick")
+    idx = np.searchsorted(node_ticks, ticks)
+    missing = (idx >= len(node_ticks)) | (node_ticks[np.minimum(idx, len(node_ticks) - 1)] != ticks)
+    if missing.any():
+        raise FlyError(f"the node's record lacks {int(missing.sum())} of the plant's {len(ticks)} "
+                       f"ticks (first at t = {ticks[missing][0] / rate:.3f} s)")
+    node = {c: v[idx] for c, v in est.items()}
+    columns: dict[str, np.ndarray] = {}
+    for c in CSV_COLUMNS:
+        if c == "t_s":
+            columns[c] = ticks / rate
+        elif c in node:
+            columns[c] = node[c]
+        else:
+            columns[c] = truth[_TRUTH_NAMES.get(c, c)]
+    return FlightLog(columns=columns, scenario=scenario, observer=node_meta["observer"],
+                     shadow=node_meta["shadow"], sim_time_s=len(ticks) / rate,
+                     wall_time_s=float(plant_meta["wall_time_s"]))
+
