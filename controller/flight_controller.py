@@ -40,6 +40,7 @@ class FlightController:
         self.estimate: StateEstimate = self.observer.estimate()
         self.last_command: Command | None = None
         self.rejected_samples = 0
+        self._pending: tuple[np.ndarray, np.ndarray, Command] | None = None
         self._warm_up_ticks = int(round(warm_up_s / self.dt_s))
         self._ticks = 0
         trim_left = trim.elevator_rad - trim.aileron_rad
@@ -59,10 +60,18 @@ class FlightController:
         self.reference = ref
 
     def step(self, accel_mps2: np.ndarray, gyro_radps: np.ndarray) -> Command:
-        """Command for the coming period from the estimate, then the observer update.
+        """Command for the coming period from the estimate, then the observer update."""
+        cmd = self.command(accel_mps2, gyro_radps)
+        self.update()
+        return cmd
 
-        A sample with a non-finite value is not used: the last command is kept (and counted)
-        so that one corrupt sample cannot poison the observer state.
+    def command(self, accel_mps2: np.ndarray, gyro_radps: np.ndarray) -> Command:
+        """The law's command for the coming period, from the estimate of the previous update.
+
+        The observer's update with this sample waits for :meth:`update`, so that a node can send
+        the command first and update while the plant integrates. A sample with a non-finite
+        value is not used: the last command is kept (and counted), so that one corrupt sample
+        cannot poison the observer state.
         """
         accel = np.asarray(accel_mps2, dtype=float)
         gyro = np.asarray(gyro_radps, dtype=float)
@@ -70,12 +79,21 @@ class FlightController:
             self.rejected_samples += 1
             if self.last_command is None:
                 raise ValueError("first IMU sample is not finite")
+            self._pending = None
             return self.last_command
         cmd = self.law.step(self.estimate, self.reference) if self.engaged else self._trim_command
         self._ticks += 1
-        self.estimate = self.observer.update(accel, gyro, cmd.elevator_rad, cmd.aileron_rad,
-                                             cmd.thrust_cmd_n, cmd.voltage_v)
-        if not all(math.isfinite(v) for v in (self.estimate.u_mps, self.estimate.theta_rad)):
-            raise FloatingPointError("observer diverged (non-finite estimate)")
+        self._pending = (accel, gyro, cmd)
         self.last_command = cmd
         return cmd
+
+    def update(self) -> None:
+        """The observer's update with the sample and command of the last :meth:`command`."""
+        if self._pending is None:
+            return
+        accel, gyro, cmd = self._pending
+        self._pending = None
+        self.estimate = self.observer.update(accel, gyro, cmd.elevator_rad, cmd.aileron_rad,
+                                             cmd.thrust_cmd_n, cmd.voltage_v)
+        if not (math.isfinite(self.estimate.u_mps) and math.isfinite(self.estimate.theta_rad)):
+            raise FloatingPointError("observer diverged (non-finite estimate)")

@@ -238,6 +238,7 @@ class FlightNode:
         next_heartbeat = next_telemetry
         next_status = next_telemetry if self._status and opts.status_interval_s else math.inf
         respond = self._respond
+        update = self.controller.update
         spin_s = opts.spin_s
         while True:
             msgs = wait_messages(conn, parser, timeout_s, spin_s)
@@ -249,6 +250,7 @@ class FlightNode:
                 if mid == MSG_ID_HIL_SENSOR:
                     frame = respond(m)
                     conn.send(frame)
+                    update()  # the observer, while the plant integrates
                     if self._pending is not None:
                         self._record_pending()
                     if tlog:
@@ -289,7 +291,7 @@ class FlightNode:
         if m.fields_updated & (UPDATED_ACCEL | UPDATED_GYRO) == UPDATED_ACCEL | UPDATED_GYRO:
             rejected = ctl.rejected_samples
             try:
-                cmd = ctl.step((m.xacc, m.yacc, m.zacc), (m.xgyro, m.ygyro, m.zgyro))
+                cmd = ctl.command((m.xacc, m.yacc, m.zacc), (m.xgyro, m.ygyro, m.zgyro))
                 used = ctl.rejected_samples == rejected
             except ValueError:  # a non-finite first sample: nothing to hold yet
                 cmd = None
