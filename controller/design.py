@@ -265,17 +265,22 @@ def max_climb_slope_rad(design: Design, point: PointDesign, airspeed_mps: float)
     return math.asin(max(-1.0, min(1.0, excess / (af.mass_kg * G_MPS2))))
 
 
-def stall_limit_rad(design: Design, airspeed_mps: float, phi_rad: float, approach: bool) -> float:
+def lift_per_weight_per_v2(design: Design, approach: bool) -> float:
+    """1/2 rho S Cl / (m g), s^2/m^2: the lift-to-weight ratio per squared airspeed at the
+    protected lift coefficient, Cl = Cl_max / 1.14 in normal flight (1.3 V_s) and Cl_max / 1.05
+    on approach (1.1 V_s), paper §3.4."""
+    af = design.airframe
+    cl = design.nominal.model.trim.cl_max / (1.05 if approach else 1.14)
+    return 0.5 * RHO_SEA_LEVEL_KGPM3 * af.wing_area_m2 * cl / (af.mass_kg * G_MPS2)
+
+
+def stall_limit_rad(lift_per_v2: float, airspeed_mps: float, phi_rad: float) -> float:
     """Paper eq. 24-25: the steepest slope the lift allows, +inf when the lift is sufficient.
 
-    gamma_max = -acos(1/2 rho U^2 S Cl cos(phi) / (m g)) when that lift is below the weight,
-    with Cl = Cl_max / 1.14 in normal flight (1.3 V_s) and Cl_max / 1.05 on approach (1.1 V_s).
+    gamma_max = -acos(1/2 rho U^2 S Cl cos(phi) / (m g)) when that lift is below the weight;
+    ``lift_per_v2`` from :func:`lift_per_weight_per_v2`.
     """
-    af = design.airframe
-    trim = design.nominal.model.trim
-    cl = trim.cl_max / (1.05 if approach else 1.14)
-    lift = 0.5 * RHO_SEA_LEVEL_KGPM3 * airspeed_mps**2 * af.wing_area_m2 * cl * math.cos(phi_rad)
-    ratio = lift / (af.mass_kg * G_MPS2)
+    ratio = lift_per_v2 * airspeed_mps * airspeed_mps * math.cos(phi_rad)
     if ratio >= 1.0:
         return math.inf
     return -math.acos(max(ratio, 0.0))

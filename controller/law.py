@@ -28,7 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.design import (
-    Design, PointDesign, max_climb_slope_rad, stall_limit_rad, voltage_for_thrust_v,
+    Design, PointDesign, lift_per_weight_per_v2, max_climb_slope_rad, stall_limit_rad,
+    voltage_for_thrust_v,
 )
 from observer.luenberger import StateEstimate, zoh as _zoh
 
@@ -109,6 +110,7 @@ class UPhiGammaLaw:
                                   nominal.model.B @ nominal.G, dt_s)
         self.x_m = np.zeros(8)
         self._climb: tuple[float, float] | None = None
+        self._lift_per_v2 = {a: lift_per_weight_per_v2(design, a) for a in (False, True)}
 
     def _prefilter(self, r: tuple[float, float, float], y: np.ndarray) -> np.ndarray:
         """The flown reference: moves towards ``r`` at the rates of ``self.rates``."""
@@ -142,7 +144,7 @@ class UPhiGammaLaw:
             # The climb limit depends on the asked airspeed only: computed when it changes.
             nearest = self._design_points[int(np.argmin(np.abs(self._speeds - ref.u_mps)))]
             self._climb = (ref.u_mps, max_climb_slope_rad(self.design, nearest, ref.u_mps))
-        stall = stall_limit_rad(self.design, airspeed_mps, ref.phi_rad, self.approach)
+        stall = stall_limit_rad(self._lift_per_v2[self.approach], airspeed_mps, ref.phi_rad)
         return min(self._climb[1], stall)
 
     def step(self, est: StateEstimate, ref: Reference) -> Command:

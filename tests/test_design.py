@@ -73,3 +73,20 @@ def test_dc_sensitivity_of_the_airspeed_probe(design):
 def test_bad_design_options_are_refused(options, cause):
     with pytest.raises(DesignError, match=cause):
         DesignOptions(**options)
+
+
+def test_stall_protection_of_eq_25(design):
+    """Enough lift: no limit; too little (slow, banked): a descent of acos(L cos(phi) / W)."""
+    from controller.design import lift_per_weight_per_v2, max_climb_slope_rad, stall_limit_rad
+    import math
+    normal = lift_per_weight_per_v2(design, approach=False)
+    approach = lift_per_weight_per_v2(design, approach=True)
+    assert approach > normal                      # Cl_max / 1.05 against Cl_max / 1.14
+    assert stall_limit_rad(normal, 15.0, 0.0) == math.inf
+    v_protected = 1.0 / math.sqrt(normal)         # airspeed where lift = weight, wings level
+    assert v_protected == pytest.approx(math.sqrt(1.14) * design.nominal.model.trim.stall_speed_mps, rel=1e-6)
+    limit = stall_limit_rad(normal, 0.95 * v_protected, 0.5)
+    assert limit == pytest.approx(-math.acos(0.95**2 * math.cos(0.5)))
+    # The thrust-limited climb: positive at cruise, and smaller when the margin is smaller.
+    climb = max_climb_slope_rad(design, design.nominal, design.nominal.model.trim.u_mps)
+    assert 0.02 < climb < 0.3
