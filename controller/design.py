@@ -268,10 +268,10 @@ def max_climb_slope_rad(design: Design, point: PointDesign, airspeed_mps: float)
 def lift_per_weight_per_v2(design: Design, approach: bool) -> float:
     """1/2 rho S Cl / (m g), s^2/m^2: the lift-to-weight ratio per squared airspeed at the
     protected lift coefficient, Cl = Cl_max / 1.14 in normal flight (1.3 V_s) and Cl_max / 1.05
-    on approach (1.1 V_s), paper §3.4."""
-    af = design.airframe
-    cl = design.nominal.model.trim.cl_max / (1.05 if approach else 1.14)
-    return 0.5 * RHO_SEA_LEVEL_KGPM3 * af.wing_area_m2 * cl / (af.mass_kg * G_MPS2)
+    on approach (1.1 V_s), paper §3.4. With the stall speed of the trim (at its altitude's
+    density), 1/2 rho S Cl_max / (m g) = 1 / V_s^2."""
+    v_stall = design.nominal.model.trim.stall_speed_mps
+    return 1.0 / ((1.05 if approach else 1.14) * v_stall * v_stall)
 
 
 def stall_limit_rad(lift_per_v2: float, airspeed_mps: float, phi_rad: float) -> float:
