@@ -130,25 +130,20 @@ def full_throttle_omega_radps(airframe: Airframe, table: PropellerTable, airspee
 
 
 def stall_properties(plant: WingPlant, airspeed_mps: float, altitude_m: float) -> tuple[float, float]:
-    """(CL_max, alpha at CL_max) of the model's lift curve CL(alpha) (stall blending included)."""
-    alphas = np.linspace(0.0, 0.7, 141)
-    cls = []
-    for a in alphas:
-        c = FlightCondition(airspeed_mps * math.cos(a), 0.0, airspeed_mps * math.sin(a), 0.0, 0.0,
-                            0.0, 0.0, a, 0.0, altitude_m, 0.0, 0.0, 0.0, 0.0)
-        plant.evaluate(c)
-        cls.append(plant.fdm["aero/cl-alpha"])
-    i = int(np.argmax(cls))
-    lo, hi = alphas[max(i - 1, 0)], alphas[min(i + 1, len(alphas) - 1)]
-    fine = np.linspace(lo, hi, 41)
-    best = (cls[i], alphas[i])
-    for a in fine:
-        c = FlightCondition(airspeed_mps * math.cos(a), 0.0, airspeed_mps * math.sin(a), 0.0, 0.0,
-                            0.0, 0.0, a, 0.0, altitude_m, 0.0, 0.0, 0.0, 0.0)
-        plant.evaluate(c)
-        if plant.fdm["aero/cl-alpha"] > best[0]:
-            best = (plant.fdm["aero/cl-alpha"], a)
-    return best
+    """(CL_max, alpha at CL_max) of the model's lift curve CL(alpha) (stall blending included):
+    a 5 mrad sweep, refined to 0.25 mrad around its maximum."""
+    def cl(alpha: float) -> float:
+        plant.evaluate(FlightCondition(airspeed_mps * math.cos(alpha), 0.0,
+                                       airspeed_mps * math.sin(alpha), 0.0, 0.0, 0.0, 0.0, alpha,
+                                       0.0, altitude_m, 0.0, 0.0, 0.0, 0.0))
+        return plant.fdm["aero/cl-alpha"]
+
+    coarse = np.linspace(0.0, 0.7, 141)
+    i = int(np.argmax([cl(a) for a in coarse]))
+    fine = np.linspace(coarse[max(i - 1, 0)], coarse[min(i + 1, len(coarse) - 1)], 41)
+    values = [cl(a) for a in fine]
+    j = int(np.argmax(values))
+    return values[j], float(fine[j])
 
 
 def trim_level(airframe: Airframe, airspeed_mps: float = 15.0, altitude_m: float = 100.0,

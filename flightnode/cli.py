@@ -16,7 +16,7 @@ from collections.abc import Callable, Sequence
 from aircraft.airframe import AirframeError, load_airframe
 from aircraft.trim import TrimError, ctrb_rank, linearise, name_modes, obsv_rank, trim_level
 from controller.design import DesignError, DesignOptions, build_design
-from flightnode.args import EXIT_USAGE, positive_float
+from flightnode.args import EXIT_USAGE, positive_float, table
 from flightnode.fly import add_fly
 from flightnode.mavlink_cli import add_subcommands
 
@@ -39,16 +39,6 @@ def _add_airframe(p: argparse.ArgumentParser) -> None:
 
 def _complex_pairs(values) -> list[list[float]]:
     return [[float(complex(z).real), float(complex(z).imag)] for z in values]
-
-
-def table(rows: Sequence[Sequence[object]], header: Sequence[str]) -> str:
-    """A plain aligned text table."""
-    cells = [[str(h) for h in header]] + [[str(c) for c in r] for r in rows]
-    widths = [max(len(r[i]) for r in cells) for i in range(len(header))]
-    line = "  ".join("-" * w for w in widths)
-    out = ["  ".join(c.ljust(w) for c, w in zip(cells[0], widths)), line]
-    out += ["  ".join(c.ljust(w) for c, w in zip(r, widths)) for r in cells[1:]]
-    return "\n".join(out)
 
 
 def trim_report(args: argparse.Namespace) -> dict:

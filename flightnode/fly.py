@@ -16,20 +16,12 @@ import sys
 from aircraft.airframe import load_airframe
 from controller.design import DesignOptions, build_design
 from controller.scenarios import SCENARIOS
-from flightnode.args import EXIT_USAGE
+from flightnode.args import EXIT_USAGE, table
 from flightnode.harness import FlightLog, RunOptions, fly_inprocess
 from flightnode.metrics import evaluate
 
 EXIT_FLY_FAILED = 3
 """The MAVLink flight could not be flown to its end (a process failed or timed out)."""
-
-
-def _table(rows, header) -> str:
-    cells = [list(map(str, header))] + [list(map(str, r)) for r in rows]
-    widths = [max(len(r[i]) for r in cells) for i in range(len(header))]
-    lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths)) for r in cells]
-    lines.insert(1, "  ".join("-" * w for w in widths))
-    return "\n".join(lines)
 
 
 def summary(report: dict) -> str:
@@ -41,19 +33,19 @@ def summary(report: dict) -> str:
     rows = [(s["segment"], s["output"], f"{s['step']:+.3f}", f"{s['settling_time_s']:.2f}",
              f"{s['overshoot_pct']:.1f}") for s in report["steps"]]
     if rows:
-        out += [_table(rows, ("segment", "output", "step", "settling (s, 2 %)", "overshoot (%)")), ""]
+        out += [table(rows, ("segment", "output", "step", "settling (s, 2 %)", "overshoot (%)")), ""]
     rows = [(e["segment"], f"{e['u']:+.3f}", f"{deg(e['phi']):+.2f}", f"{deg(e['gamma']):+.2f}")
             for e in report["steady_errors"]]
-    out += [_table(rows, ("segment", "steady e_u (m/s)", "e_phi (deg)", "e_gamma (deg)")), ""]
+    out += [table(rows, ("segment", "steady e_u (m/s)", "e_phi (deg)", "e_gamma (deg)")), ""]
     rows = [(k, f"{v['convergence_time_s']:.2f}", f"{v['u_bias_steady_mps']:+.3f}",
              f"{v['u_rms_mps']:.3f}", "flying" if v["flying"] else "shadow")
             for k, v in report["estimation"].items()]
-    out += [_table(rows, ("observer", "convergence (s)", "steady u^ bias (m/s)", "RMS u^-u (m/s)",
+    out += [table(rows, ("observer", "convergence (s)", "steady u^ bias (m/s)", "RMS u^-u (m/s)",
                           "role")), ""]
     rows = [(c["name"], "-" if c["value"] is None else f"{c['value']:.4g}",
              f"{c['relation']} {c['limit']:.4g}" if c["limit"] is not None else "-",
              "ok" if c["ok"] else "FAILED") for c in report["claims"]]
-    out += [_table(rows, ("claim", "value", "limit", "held")), "",
+    out += [table(rows, ("claim", "value", "limit", "held")), "",
             "PASSED" if report["passed"] else "FAILED"]
     return "\n".join(out)
 
