@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -76,7 +77,6 @@ def initial_condition(design: Design, scenario: Scenario):
 def fly_inprocess(design: Design, scenario: Scenario, options: RunOptions = RunOptions(),
                   progress=None) -> FlightLog:
     """Fly ``scenario`` in one process; returns the log of every control tick."""
-    import time
     imu_rate = design.options.imu_rate_hz
     steps = int(round(options.physics_rate_hz / imu_rate))
     if steps < 1 or abs(steps * imu_rate - options.physics_rate_hz) > 1e-6:
