@@ -34,6 +34,17 @@ HOME_LON_DEG = 1.2671
 HOME_ALT_M = 166.0
 
 
+_TRUTH_PATHS = (
+    "velocities/u-aero-fps", "velocities/v-aero-fps", "velocities/w-aero-fps",
+    "velocities/p-rad_sec", "velocities/q-rad_sec", "velocities/r-rad_sec",
+    "attitude/phi-rad", "attitude/theta-rad", "attitude/psi-rad", "velocities/vt-fps",
+    "aero/alpha-rad", "aero/beta-rad", "flight-path/gamma-rad", "position/h-agl-ft",
+    "position/lat-geod-deg", "position/long-gc-deg", "velocities/v-north-fps",
+    "velocities/v-east-fps", "velocities/v-down-fps", "fcs/elevon-left-pos-rad",
+    "fcs/elevon-right-pos-rad",
+)
+
+
 class PlantError(RuntimeError):
     """JSBSim refused the model or its state became non-physical."""
 
@@ -141,6 +152,10 @@ class WingPlant:
             if node is None:
                 raise PlantError(f"property {path} missing from the JSBSim model")
             self._node[path] = node
+        # The truth, read each tick by the plant process: cached nodes, in TruthSample's order.
+        self._truth_nodes = [pm.get_node(path, False) for path in _TRUTH_PATHS]
+        if any(node is None for node in self._truth_nodes):
+            raise PlantError("the JSBSim model lacks a truth property")
         n = self._node
         self._elev, self._ail = n["fcs/elevator-cmd-rad"], n["fcs/aileron-cmd-rad"]
         self._thrust, self._torque = n["propulsion/thrust-n"], n["propulsion/torque-nm"]
@@ -302,33 +317,23 @@ class WingPlant:
 
     def truth(self) -> TruthSample:
         """Everything a log or a test wants to know about the true state (not for control)."""
-        f = self.fdm
         accel, gyro = self.imu_truth()
-        alpha = f["aero/alpha-rad"]
-        theta = f["attitude/theta-rad"]
+        (u, v, w, p, q, r, phi, theta, psi, vt, alpha, beta, gamma, h, lat, lon, vn, ve, vd,
+         left, right) = [n.get_double_value() for n in self._truth_nodes]
         return TruthSample(
-            time_s=self.time_s,
-            u_mps=f["velocities/u-aero-fps"] * FT, v_mps=f["velocities/v-aero-fps"] * FT,
-            w_mps=f["velocities/w-aero-fps"] * FT,
-            p_radps=f["velocities/p-rad_sec"], q_radps=f["velocities/q-rad_sec"],
-            r_radps=f["velocities/r-rad_sec"],
-            phi_rad=f["attitude/phi-rad"], theta_rad=theta, psi_rad=f["attitude/psi-rad"],
-            airspeed_mps=f["velocities/vt-fps"] * FT, alpha_rad=alpha,
-            beta_rad=f["aero/beta-rad"], gamma_rad=f["flight-path/gamma-rad"],
-            altitude_m=f["position/h-agl-ft"] * FT,
-            lat_deg=f["position/lat-geod-deg"], lon_deg=f["position/long-gc-deg"],
-            v_north_mps=f["velocities/v-north-fps"] * FT, v_east_mps=f["velocities/v-east-fps"] * FT,
-            v_down_mps=f["velocities/v-down-fps"] * FT,
-            delta_left_rad=f["fcs/elevon-left-pos-rad"], delta_right_rad=f["fcs/elevon-right-pos-rad"],
+            time_s=self.time_s, u_mps=u * FT, v_mps=v * FT, w_mps=w * FT,
+            p_radps=p, q_radps=q, r_radps=r, phi_rad=phi, theta_rad=theta, psi_rad=psi,
+            airspeed_mps=vt * FT, alpha_rad=alpha, beta_rad=beta, gamma_rad=gamma,
+            altitude_m=h * FT, lat_deg=lat, lon_deg=lon,
+            v_north_mps=vn * FT, v_east_mps=ve * FT, v_down_mps=vd * FT,
+            delta_left_rad=left, delta_right_rad=right,
             voltage_v=self.voltage_v, omega_radps=self.omega_radps, thrust_n=self.thrust_n,
-            specific_force_mps2=accel, gyro_radps=gyro,
-            quaternion=_quat(f),
+            specific_force_mps2=accel, gyro_radps=gyro, quaternion=_quat(phi, theta, psi),
         )
 
 
-def _quat(f: jsbsim.FGFDMExec) -> tuple[float, float, float, float]:
-    """Attitude quaternion (w, x, y, z), NED to body, from the Euler angles."""
-    phi, theta, psi = f["attitude/phi-rad"], f["attitude/theta-rad"], f["attitude/psi-rad"]
+def _quat(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
+    """Attitude quaternion (w, x, y, z), NED to body, from the Euler angles (ZYX)."""
     cr, sr = math.cos(phi / 2), math.sin(phi / 2)
     cp, sp = math.cos(theta / 2), math.sin(theta / 2)
     cy, sy = math.cos(psi / 2), math.sin(psi / 2)
