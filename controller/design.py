@@ -69,8 +69,10 @@ class DesignOptions:
             raise DesignError(f"minimum real part {self.min_real_part} must be > 0: a pole at or "
                               "right of the imaginary axis leaves a mode unstable")
         nyquist = math.pi * self.imu_rate_hz
+        if len(self.bias_poles) not in (0, 3):
+            raise DesignError(f"gyro-bias poles: none or 3, {len(self.bias_poles)} given")
         for name, poles, n in (("observer", self.observer_poles, 8),
-                               ("gyro-bias", self.bias_poles, len(self.bias_poles) and 3),
+                               ("gyro-bias", self.bias_poles, len(self.bias_poles)),
                                ("integrator", self.integrator_poles, 3)):
             if len(poles) != n:
                 raise DesignError(f"{name} poles: {n} needed, {len(poles)} given")

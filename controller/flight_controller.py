@@ -12,7 +12,7 @@ import numpy as np
 
 from controller.design import Design
 from controller.law import Command, Reference, UPhiGammaLaw
-from observer.luenberger import LuenbergerObserver, StateEstimate
+from observer.luenberger import KINDS, LuenbergerObserver, StateEstimate
 
 
 WARM_UP_S = 2.0
@@ -23,6 +23,19 @@ the first seconds the controller holds the trim commands and lets the observer c
 under 1 s), as an autopilot aligns its estimator before it engages."""
 
 
+def design_observer(design: Design, kind: str) -> LuenbergerObserver:
+    """An observer of ``kind`` (baseline or improved) on the design's schedule, starting at the
+    nominal trim."""
+    return LuenbergerObserver(design.airspeeds_mps, [p.observer for p in design.points], kind,
+                              design.propeller, design.airframe.motor,
+                              1.0 / design.options.imu_rate_hz, design.design_index)
+
+
+def shadow_kind(kind: str) -> str:
+    """The other observer kind, run in shadow to compare the two on the same samples."""
+    return next(k for k in KINDS if k != kind)
+
+
 class FlightController:
     """Observer (baseline eq. 27 or improved eq. 29) feeding the law of eq. 17-25."""
 
@@ -30,10 +43,7 @@ class FlightController:
                  warm_up_s: float = WARM_UP_S) -> None:
         self.design = design
         self.dt_s = 1.0 / design.options.imu_rate_hz
-        obs_points = [p.observer for p in design.points]
-        self.observer = LuenbergerObserver(design.airspeeds_mps, obs_points, observer,
-                                           design.propeller, design.airframe.motor, self.dt_s,
-                                           design.design_index)
+        self.observer = design_observer(design, observer)
         self.law = UPhiGammaLaw(design, self.dt_s, integral=integral)
         trim = design.nominal.model.trim
         self.reference = Reference(trim.u_mps, 0.0, 0.0)

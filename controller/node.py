@@ -22,7 +22,6 @@ import json
 import logging
 import math
 import resource
-import signal
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,9 +32,9 @@ from pymavlink.dialects.v20 import common as mavlink2
 from aircraft.airframe import load_airframe
 from aircraft.plant import HOME_ALT_M
 from controller.design import DesignOptions, build_design
-from controller.flight_controller import FlightController
+from controller.flight_controller import FlightController, design_observer, shadow_kind
 from controller.scenarios import SCENARIOS
-from observer.luenberger import KINDS, LuenbergerObserver
+from observer.luenberger import LuenbergerObserver
 from link.hil import (
     HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP,
     MAV_MODE_FLAG_SAFETY_ARMED,
@@ -47,6 +46,7 @@ from link.hil import (
     pack_heartbeat,
 )
 from link import record
+from link.stop import Stop, raise_stop_on_signals, restore_signals
 from link.mav import FrameParser, new_mavlink, pack_message
 from link.tlog import TlogWriter
 from link.transport import (
@@ -124,14 +124,6 @@ class NodeResult:
         return dataclasses.asdict(self)
 
 
-class Stop(Exception):
-    """SIGTERM/SIGINT."""
-
-
-def _raise_stop(signum: int, _frame: object) -> None:
-    raise Stop(signal.Signals(signum).name)
-
-
 class FlightNode:
     def __init__(self, options: NodeOptions, status: Callable[[str], None] | None = None) -> None:
         self.options = options
@@ -145,10 +137,7 @@ class FlightNode:
         self._pending: tuple | None = None
         if options.record:
             self.rows = []
-            self.shadow = LuenbergerObserver(
-                design.airspeeds_mps, [p.observer for p in design.points],
-                next(k for k in KINDS if k != options.observer), design.propeller,
-                airframe.motor, self.controller.dt_s, design.design_index)
+            self.shadow = design_observer(design, shadow_kind(options.observer))
         self.trim_u_mps = design.nominal.model.trim.u_mps
         self.scenario = SCENARIOS[options.scenario] if options.scenario else None
         self.elevon_max_rad = airframe.elevon_max_rad
@@ -165,7 +154,7 @@ class FlightNode:
     def run(self) -> NodeResult:
         opts = self.options
         hil = parse_endpoint(opts.hil)
-        previous = {s: signal.signal(s, _raise_stop) for s in (signal.SIGTERM, signal.SIGINT)}
+        previous = raise_stop_on_signals()
         tlog = TlogWriter(opts.tlog) if opts.tlog else None
         gcs = None
         conn = None
@@ -195,8 +184,7 @@ class FlightNode:
             code, reason = EXIT_NODE_ERROR, f"controller failed at t={self.sim_time_s:.3f} s: {exc}"
             self._send_disarmed(conn, tlog)
         finally:
-            for s, handler in previous.items():
-                signal.signal(s, handler)
+            restore_signals(previous)
             for closable in (conn, gcs, tlog):
                 if closable is not None:
                     closable.close()

@@ -16,9 +16,8 @@ import numpy as np
 
 from aircraft.plant import WingPlant
 from controller.design import Design
-from controller.flight_controller import FlightController
+from controller.flight_controller import FlightController, design_observer, shadow_kind
 from controller.scenarios import Scenario
-from observer.luenberger import KINDS, LuenbergerObserver
 from sitl.sensors import ImuModel, ImuSpec
 
 log = logging.getLogger(__name__)
@@ -90,10 +89,7 @@ def fly_inprocess(design: Design, scenario: Scenario, options: RunOptions = RunO
     imu = ImuModel(options.imu, imu_rate, options.seed,
                    None if options.accel_bias_mps2 is None else np.array(options.accel_bias_mps2))
     fc = FlightController(design, options.observer)
-    shadow_kind = next(k for k in KINDS if k != options.observer)
-    shadow = LuenbergerObserver(design.airspeeds_mps, [p.observer for p in design.points],
-                                shadow_kind, design.propeller, af.motor, fc.dt_s,
-                                design.design_index)
+    shadow = design_observer(design, shadow_kind(options.observer))
     trim_u = design.nominal.model.trim.u_mps
     n = int(round(scenario.duration_s * imu_rate))
     rows = np.empty((n, len(CSV_COLUMNS)))
@@ -130,4 +126,4 @@ def fly_inprocess(design: Design, scenario: Scenario, options: RunOptions = RunO
     wall = time.perf_counter() - wall0
     columns = {c: rows[:, i] for i, c in enumerate(CSV_COLUMNS)}
     return FlightLog(columns=columns, scenario=scenario, observer=options.observer,
-                     shadow=shadow_kind, sim_time_s=len(rows) / imu_rate, wall_time_s=wall)
+                     shadow=shadow.kind, sim_time_s=len(rows) / imu_rate, wall_time_s=wall)

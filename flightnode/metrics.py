@@ -18,7 +18,7 @@ SETTLE_BAND = 0.02        # 2 % of the step…
 # steps scenario: 1 s means of gamma wander by about ±0.17 deg, 2 % of a 0.06 rad climb is 0.07 deg).
 SETTLE_FLOOR = {"u": 0.05, "phi": math.radians(0.2), "gamma": math.radians(0.2)}
 LIMITS = {"u": 0.2, "phi": math.radians(1.0), "gamma": math.radians(0.5)}   # steady-state errors
-OUTPUTS = (("u", "u_ref", "u_mps"), ("phi", "phi_ref", "phi_rad"), ("gamma", "gamma_ref", "gamma_rad"))
+OUTPUTS = ("u", "phi", "gamma")   # log columns; their references: see _reference_of
 
 
 @dataclass(frozen=True)
@@ -68,7 +68,7 @@ def step_metrics(log) -> list[dict]:
     for i, (a, b) in enumerate(segments(log)):
         if i == 0:
             continue
-        for name, ref_col, _ in OUTPUTS:
+        for name in OUTPUTS:
             ref = _reference_of(log, name)
             y = log[name]
             before, after = ref[_window(t, a - 0.1, a)], ref[_window(t, b - 0.1, b)]
@@ -111,7 +111,7 @@ def steady_errors(log) -> list[dict]:
     for i, (a, b) in enumerate(segments(log)):
         w = _window(t, b - STEADY_WINDOW_S, b)
         row = {"segment": i, "end_s": b}
-        for name, _, _ in OUTPUTS:
+        for name in OUTPUTS:
             row[name] = float(np.mean(log[name][w] - _reference_of(log, name)[w]))
         out.append(row)
     return out
@@ -169,7 +169,7 @@ def tracking_rms(log) -> dict[str, float]:
     t = log["t_s"]
     w = t > 1.0
     return {name: float(np.sqrt(np.mean((log[name][w] - _reference_of(log, name)[w]) ** 2)))
-            for name, _, _ in OUTPUTS}
+            for name in OUTPUTS}
 
 
 def evaluate(log, design: Design) -> dict:

@@ -49,6 +49,7 @@ from link.hil import (
     validate_actuator_controls,
 )
 from link import record
+from link.stop import Stop, raise_stop_on_signals, restore_signals
 from link.mav import FrameParser, new_mavlink, pack_message
 from link.transport import (
     Endpoint, HilConnection, HilServer, LinkTimeout, PeerClosed, parse_endpoint, wait_messages,
@@ -333,14 +334,6 @@ class PlantResult:
         return dataclasses.asdict(self)
 
 
-class Stop(Exception):
-    """SIGTERM/SIGINT: end the run cleanly."""
-
-
-def _raise_stop(signum: int, _frame: object) -> None:
-    raise Stop(signal.Signals(signum).name)
-
-
 def _shutting_down() -> None:
     """The run is ending: a second SIGTERM/Ctrl-C must not interrupt the failsafe or the record
     (the shutdown is bounded by the link timeout; a session kills a child that overstays)."""
@@ -372,7 +365,7 @@ class PlantProcess:
         opts = self.options
         endpoint = parse_listen_endpoint(opts.hil)
         wall0 = time.monotonic()
-        previous = {s: signal.signal(s, _raise_stop) for s in (signal.SIGTERM, signal.SIGINT)}
+        previous = raise_stop_on_signals()
         failsafe = False
         loop_end: float | None = None
         try:
@@ -424,8 +417,7 @@ class PlantProcess:
             code, reason = EXIT_PLANT_ERROR, f"plant error at tick {self.world.tick}: {exc!r}"
             log.exception("plant: %s", reason)
         finally:
-            for s, handler in previous.items():
-                signal.signal(s, handler)
+            restore_signals(previous)
             if self.conn is not None:
                 self.conn.close()
         wall_s = (loop_end if loop_end is not None else time.monotonic()) - wall0
