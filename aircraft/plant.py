@@ -256,9 +256,12 @@ class WingPlant:
         if level not in speeds_kt:
             raise ValueError(f"turbulence level {level!r}: one of {', '.join(speeds_kt)}")
         f = self.fdm
-        # JSBSim keeps a generator for the simulation and one for the atmosphere: seed both.
-        f["simulation/randomseed"] = seed
-        f["atmosphere/randomseed"] = seed
+        # JSBSim keeps a generator for the simulation and one for the atmosphere: seed both. It
+        # seeds them like C's srand, for which 0 and 1 give the same sequence (measured: the
+        # same gusts for seeds 0 and 1), so the seed is shifted to start at 1.
+        jsbsim_seed = 1 + seed % 2_147_483_646
+        f["simulation/randomseed"] = jsbsim_seed
+        f["atmosphere/randomseed"] = jsbsim_seed
         if level == "none":
             f["atmosphere/turb-type"] = 0
             return

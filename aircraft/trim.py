@@ -85,6 +85,12 @@ class LinearModel:
     B_prop: np.ndarray  # (8, 2): columns d x'/dF (N), d x'/dQ (N.m)
     D_prop: np.ndarray  # (3, 2): columns d f/dF, d f/dQ
     a_q_per_f_m: float  # dQ/dF of the propeller at trim (paper eq. 9), N.m per N
+    # The aerodynamic specific force in wind axes (drag, side force, lift with their signs:
+    # x along the air-relative velocity), f_w = f_w* + C_w x + D_w (dE, dA): the same
+    # linearisation as C_f, but of the force before its rotation into body axes.
+    f_wind_trim: np.ndarray   # (3,)
+    C_w: np.ndarray           # (3, 8)
+    D_w: np.ndarray           # (3, 2)
 
     @property
     def C_imu(self) -> np.ndarray:
@@ -97,6 +103,20 @@ class LinearModel:
     def D_imu(self) -> np.ndarray:
         """(6, 3)."""
         return np.vstack([self.D_f, np.zeros((3, 3))])
+
+
+def body_to_wind(u_mps: float, v_mps: float, w_mps: float) -> np.ndarray:
+    """(3, 3) rotation from body to wind axes for the air-relative velocity (u, v, w):
+    R_w(beta) R_s(alpha), alpha = atan2(w, u), beta = asin(v / V)."""
+    ca_den = math.hypot(u_mps, w_mps)
+    speed = math.sqrt(u_mps * u_mps + v_mps * v_mps + w_mps * w_mps)
+    if speed < 1e-9:
+        return np.eye(3)
+    ca, sa = (u_mps / ca_den, w_mps / ca_den) if ca_den > 0.0 else (1.0, 0.0)
+    cb, sb = ca_den / speed, v_mps / speed
+    return np.array([[ca * cb, sb, sa * cb],
+                     [-ca * sb, cb, -sa * sb],
+                     [-sa, 0.0, ca]])
 
 
 def omega_for_table_thrust(table: PropellerTable, thrust_n: float, airspeed_mps: float,
@@ -250,18 +270,30 @@ def linearise(airframe: Airframe, trim: TrimPoint, plant: WingPlant | None = Non
                   "theta_rad", "elevator_rad", "aileron_rad", "thrust_n", "torque_nm")
         return replace(base, **{fields[i]: getattr(base, fields[i]) + h})
 
-    jac = np.zeros((11, 12))
+    samples = []
     for i in range(12):
-        hi = plant.evaluate(perturbed(i, step))
-        lo = plant.evaluate(perturbed(i, -step))
-        jac[:, i] = (np.concatenate([hi.x_dot, hi.specific_force_mps2])
-                     - np.concatenate([lo.x_dot, lo.specific_force_mps2])) / (2 * step)
+        for h in (step, -step):
+            c = perturbed(i, h)
+            d = plant.evaluate(c)
+            samples.append((c, d.x_dot, d.specific_force_mps2))
     plant.evaluate(base)  # leave the model at trim
+    jac = np.column_stack([
+        (np.concatenate(samples[2 * i][1:]) - np.concatenate(samples[2 * i + 1][1:])) / (2 * step)
+        for i in range(12)])
     prop_x, prop_f = jac[:8, 10:], jac[8:, 10:]
     B = np.column_stack([jac[:8, 8:10], prop_x[:, 0] + a_qf * prop_x[:, 1]])
     D_f = np.column_stack([jac[8:, 8:10], prop_f[:, 0] + a_qf * prop_f[:, 1]])
+
+    def wind_force(c: FlightCondition, f_body: np.ndarray) -> np.ndarray:
+        aero = f_body - prop_f[:, 0] * c.thrust_n - prop_f[:, 1] * c.torque_nm
+        return body_to_wind(c.u_mps, c.v_mps, c.w_mps) @ aero
+
+    f_w = [wind_force(c, f) for c, _, f in samples]
+    jac_w = np.column_stack([(f_w[2 * i] - f_w[2 * i + 1]) / (2 * step) for i in range(10)])
+    trim_body = plant.evaluate(base).specific_force_mps2
     return LinearModel(trim=trim, A=jac[:8, :8], B=B, C_f=jac[8:, :8], D_f=D_f, B_prop=prop_x,
-                       D_prop=prop_f, a_q_per_f_m=a_qf)
+                       D_prop=prop_f, a_q_per_f_m=a_qf, f_wind_trim=wind_force(base, trim_body),
+                       C_w=jac_w[:, :8], D_w=jac_w[:, 8:10])
 
 
 def name_modes(A: np.ndarray) -> list[tuple[str, complex]]:

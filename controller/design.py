@@ -28,12 +28,34 @@ from aircraft.propulsion import (
     omega_for_voltage, simplified_thrust_n, voltage_for_omega,
 )
 from aircraft.trim import LinearModel, TrimError, linearise, trim_level
-from observer.luenberger import ObserverPoint, design_observer_point
+from observer.luenberger import CruiseNoise, ObserverPoint, design_observer_point
 
 log = logging.getLogger(__name__)
 
 PAPER_OBSERVER_POLES = tuple(2.0 * p for p in (-1.0, -1.5, -2.0, -2.5, -3.0, -3.5, -4.0, -4.5))
 """Paper 000 eq. 48: P_o = 2 (-1, -1.5, …, -4.5) 1/s."""
+
+TURBULENCE_W20_KT = {"light": 15.0, "moderate": 30.0, "severe": 45.0}
+"""MIL-F-8785C §3.7.3.4, low altitude: wind speed at 20 ft of each severity (knots)."""
+_FT, _KT = 0.3048, 0.514444
+
+
+def dryden_gust_intensities(w20_mps: float, altitude_m: float, airspeed_mps: float
+                            ) -> tuple[float, float, float]:
+    """White-noise intensities (m^2/s^3) of the gust accelerations d/dt (u_g, v_g, w_g).
+
+    Low-altitude Dryden model of MIL-F-8785C: sigma_w = 0.1 W20, sigma_u = sigma_v =
+    sigma_w / (0.177 + 0.000823 h)^0.4, L_u = L_v = h / (0.177 + 0.000823 h)^1.2, L_w = h
+    (h in ft). A gust derivative is white at high frequency; the intensity is pi times the
+    one-sided spectrum's limit there: 2 sigma_u^2 V / L_u along x, 3 sigma^2 V / L across.
+    """
+    h_ft = max(altitude_m / _FT, 10.0)
+    sigma_w = 0.1 * w20_mps
+    sigma_u = sigma_w / (0.177 + 0.000823 * h_ft) ** 0.4
+    l_u = h_ft / (0.177 + 0.000823 * h_ft) ** 1.2 * _FT
+    l_w = h_ft * _FT
+    v = airspeed_mps
+    return (2.0 * sigma_u**2 * v / l_u, 3.0 * sigma_u**2 * v / l_u, 3.0 * sigma_w**2 * v / l_w)
 
 
 class DesignError(ValueError):
@@ -51,16 +73,23 @@ class DesignOptions:
     airspeed_mps: float = 15.0                  # design (trim) airspeed
     min_real_part: float = 1.0                  # 1/s: slowest allowed closed-loop real part
     integrator_poles: tuple[float, ...] = (-0.8, -0.9, -1.1)   # 1/s, one per output u, phi, gamma
-    observer_poles: tuple[float, ...] = PAPER_OBSERVER_POLES   # 1/s, paper eq. 48
-    bias_poles: tuple[float, ...] = ()          # 1/s: none, or three to estimate gyro biases
+    observer_poles: tuple[float, ...] = PAPER_OBSERVER_POLES   # 1/s, paper eq. 48, acquisition
+    # The observer's gain after the acquisition: "kalman" (cruise gain for turbulence, see
+    # observer.luenberger) or "poles" (the paper's placement throughout, for comparison).
+    observer_gain: str = "kalman"
+    acquisition_s: float = 2.0                  # the warm-up: trim commands, acquisition gain
+    design_turbulence: str = "moderate"         # the gusts the cruise gain is designed for
     imu_rate_hz: float = 250.0
     schedule_step_mps: float = 2.5              # spacing of the airspeed schedule
     schedule_span: tuple[int, int] = (-1, 4)    # design airspeed + k * step, k in this range
     climb_thrust_margin: float = 0.8            # fraction of the excess thrust a climb may use
-    # LQR weights (Bryson: 1 / largest acceptable value^2)
-    lqr_state_max: tuple[float, ...] = (1.0, 1.0, 1.0, 0.5, 0.5, 0.5, 0.2, 0.2)
+    # LQR weights (Bryson: 1 / largest acceptable value^2). Airspeed is left to vary by 3 m/s
+    # and thrust by 2 N before the elevator, so that an airspeed error is answered by thrust
+    # rather than by pitch: with 1 m/s and 1 N the law chased each gust with a zoom climb or a
+    # dive (thrust saturates at 0 V in an updraft), far from the linearisation.
+    lqr_state_max: tuple[float, ...] = (3.0, 1.0, 1.0, 0.5, 0.5, 0.5, 0.2, 0.2)
     lqr_integral_max: tuple[float, ...] = (0.5, 0.2, 0.2)
-    lqr_input_max: tuple[float, ...] = (0.15, 0.15, 1.0)
+    lqr_input_max: tuple[float, ...] = (0.15, 0.15, 2.0)
 
     def __post_init__(self) -> None:
         if self.method not in ("poles", "lqr"):
@@ -68,11 +97,15 @@ class DesignOptions:
         if not (math.isfinite(self.min_real_part) and self.min_real_part > 0.0):
             raise DesignError(f"minimum real part {self.min_real_part} must be > 0: a pole at or "
                               "right of the imaginary axis leaves a mode unstable")
+        if self.observer_gain not in ("kalman", "poles"):
+            raise DesignError(f"observer gain {self.observer_gain!r}: kalman or poles")
+        if self.design_turbulence not in TURBULENCE_W20_KT:
+            raise DesignError(f"design turbulence {self.design_turbulence!r}: one of "
+                              f"{', '.join(TURBULENCE_W20_KT)}")
+        if not (math.isfinite(self.acquisition_s) and 0.0 <= self.acquisition_s <= 30.0):
+            raise DesignError(f"acquisition time {self.acquisition_s} s: 0 … 30 s")
         nyquist = math.pi * self.imu_rate_hz
-        if len(self.bias_poles) not in (0, 3):
-            raise DesignError(f"gyro-bias poles: none or 3, {len(self.bias_poles)} given")
         for name, poles, n in (("observer", self.observer_poles, 8),
-                               ("gyro-bias", self.bias_poles, len(self.bias_poles)),
                                ("integrator", self.integrator_poles, 3)):
             if len(poles) != n:
                 raise DesignError(f"{name} poles: {n} needed, {len(poles)} given")
@@ -242,9 +275,11 @@ def build_design(airframe: Airframe, options: DesignOptions | None = None) -> De
         C_c = output_matrix(trim.alpha_rad, trim.u_mps)
         K, K_i, closed, state_poles = _state_feedback(model, C_c, options)
         G = steady_state_gain(model.A, model.B, C_c, K)
+        noise = CruiseNoise(velocity_m2ps3=dryden_gust_intensities(
+            TURBULENCE_W20_KT[options.design_turbulence] * _KT, trim.altitude_m, trim.u_mps))
         try:
-            obs = design_observer_point(model, options.observer_poles, options.bias_poles, dt,
-                                        prop, airframe.motor)
+            obs = design_observer_point(model, options.observer_poles, noise, dt, prop,
+                                        airframe.motor)
         except ValueError as exc:
             raise DesignError(f"observer at {v:.1f} m/s: {exc}") from exc
         points.append(PointDesign(model=model, C_c=C_c, K=K, K_i=K_i, G=G,

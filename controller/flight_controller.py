@@ -15,20 +15,32 @@ from controller.law import Command, Reference, UPhiGammaLaw
 from observer.luenberger import KINDS, LuenbergerObserver, StateEstimate
 
 
-WARM_UP_S = 2.0
-"""The observer starts from the trim (paper eq. 32: X^0 = 0) while the aircraft may be far from
-it (eq. 31: a 0.5 rad bank). Feeding the law with the estimate before it has converged makes it
-act on a wrong state, and with the wrong attitude the error grows instead of shrinking. So for
-the first seconds the controller holds the trim commands and lets the observer converge (paper:
-under 1 s), as an autopilot aligns its estimator before it engages."""
+# Beyond these the estimate is no longer an aircraft's state: the observer has diverged.
+MAX_AIRSPEED_MPS = 150.0
+MAX_RATE_RADPS = 30.0
+
+# The warm-up (DesignOptions.acquisition_s): the observer starts from the trim (paper eq. 32:
+# X^0 = 0) while the aircraft may be far from it (eq. 31: a 0.5 rad bank). Feeding the law with
+# the estimate before it has converged makes it act on a wrong state, and with the wrong
+# attitude the error grows instead of shrinking. So for the first seconds the controller holds
+# the trim commands while the observer converges with its fast acquisition gain (paper: under
+# 1 s), as an autopilot aligns its estimator before it engages; the observer then changes to its
+# cruise gain.
+
+
+def acquisition_updates(design: Design) -> int:
+    """IMU samples of the warm-up, when the observer uses its acquisition gain."""
+    return int(round(design.options.acquisition_s * design.options.imu_rate_hz))
 
 
 def design_observer(design: Design, kind: str) -> LuenbergerObserver:
     """An observer of ``kind`` (baseline or improved) on the design's schedule, starting at the
-    nominal trim."""
+    nominal trim, with the acquisition gain for the warm-up and then the design's cruise gain."""
     return LuenbergerObserver(design.airspeeds_mps, [p.observer for p in design.points], kind,
                               design.propeller, design.airframe.motor,
-                              1.0 / design.options.imu_rate_hz, design.design_index)
+                              1.0 / design.options.imu_rate_hz, design.design_index,
+                              acquisition_updates=acquisition_updates(design),
+                              cruise_gain=design.options.observer_gain == "kalman")
 
 
 def shadow_kind(kind: str) -> str:
@@ -39,8 +51,7 @@ def shadow_kind(kind: str) -> str:
 class FlightController:
     """Observer (baseline eq. 27 or improved eq. 29) feeding the law of eq. 17-25."""
 
-    def __init__(self, design: Design, observer: str = "improved", integral: bool = True,
-                 warm_up_s: float = WARM_UP_S) -> None:
+    def __init__(self, design: Design, observer: str = "improved", integral: bool = True) -> None:
         self.design = design
         self.dt_s = 1.0 / design.options.imu_rate_hz
         self.observer = design_observer(design, observer)
@@ -51,7 +62,7 @@ class FlightController:
         self.last_command: Command | None = None
         self.rejected_samples = 0
         self._pending: tuple[np.ndarray, np.ndarray, Command] | None = None
-        self._warm_up_ticks = int(round(warm_up_s / self.dt_s))
+        self._warm_up_ticks = acquisition_updates(design)
         self._ticks = 0
         trim_left = trim.elevator_rad - trim.aileron_rad
         trim_right = trim.elevator_rad + trim.aileron_rad
@@ -105,5 +116,8 @@ class FlightController:
         self._pending = None
         self.estimate = self.observer.update(accel, gyro, cmd.elevator_rad, cmd.aileron_rad,
                                              cmd.thrust_cmd_n, cmd.voltage_v)
-        if not (math.isfinite(self.estimate.u_mps) and math.isfinite(self.estimate.theta_rad)):
-            raise FloatingPointError("observer diverged (non-finite estimate)")
+        x = self.observer.x
+        if not (np.all(np.isfinite(x)) and np.max(np.abs(x[:3])) < MAX_AIRSPEED_MPS
+                and np.max(np.abs(x[3:6])) < MAX_RATE_RADPS):
+            raise FloatingPointError(f"observer diverged (estimate u, v, w = {x[:3].round(1).tolist()} "
+                                     f"m/s, p, q, r = {x[3:6].round(1).tolist()} rad/s)")

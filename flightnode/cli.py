@@ -111,6 +111,11 @@ def design_report(args: argparse.Namespace) -> dict:
         "K": p.K.tolist(), "K_i": p.K_i.tolist(), "G": p.G.tolist(), "L": p.observer.L.tolist(),
         "controller_poles": _complex_pairs(p.controller_poles),
         "observer_poles": _complex_pairs(p.observer.poles_continuous),
+        # After the acquisition: the improved observer's cruise (Kalman) gain, 8 states + 3
+        # gyro biases, and the continuous-equivalent poles of its error dynamics.
+        "L_cruise": p.observer.L_cruise_prop.tolist(),
+        "observer_poles_cruise": _complex_pairs(p.observer.poles("improved", cruise=True)),
+        "acquisition_s": design.options.acquisition_s,
         "schedule_airspeeds_mps": design.airspeeds_mps.tolist(),
         "propeller_fit": {"kf_omega": fit.prop.kf_omega, "kf_chi": fit.prop.kf_chi,
                           "kq_omega": fit.prop.kq_omega, "kq_u": fit.prop.kq_u,
@@ -135,7 +140,11 @@ def cmd_design(args: argparse.Namespace) -> int:
     for name in ("K", "K_i", "G", "L"):
         print(_matrix(name, report[name]))
     print("controller poles (1/s): " + ", ".join(f"{re:.3f}{im:+.3f}j" for re, im in report["controller_poles"]))
-    print("observer poles (1/s):   " + ", ".join(f"{re:.3f}" for re, _ in report["observer_poles"]))
+    print(f"observer poles (1/s), first {report['acquisition_s']:g} s: "
+          + ", ".join(f"{re:.3f}" for re, _ in report["observer_poles"]))
+    print(_matrix("L_cruise (x + gyro biases)", report["L_cruise"]))
+    print("observer poles (1/s), cruise: "
+          + ", ".join(f"{re:.3f}{im:+.3f}j" for re, im in report["observer_poles_cruise"]))
     return 0
 
 

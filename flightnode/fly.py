@@ -37,6 +37,11 @@ def summary(report: dict) -> str:
     rows = [(e["segment"], f"{e['u']:+.3f}", f"{deg(e['phi']):+.2f}", f"{deg(e['gamma']):+.2f}")
             for e in report["steady_errors"]]
     out += [table(rows, ("segment", "steady e_u (m/s)", "e_phi (deg)", "e_gamma (deg)")), ""]
+    rms, safe = report["tracking_rms"], report["safety"]
+    out += [table([(f"{rms['u']:.3f}", f"{deg(rms['phi']):.2f}", f"{deg(rms['gamma']):.2f}",
+                    f"{safe['altitude_change_max_m']:.1f}", f"{deg(safe['bank_max_rad']):.1f}")],
+                  ("RMS e_u (m/s)", "RMS e_phi (deg)", "RMS e_gamma (deg)",
+                   "max |altitude change| (m)", "max |phi| (deg)")), ""]
     rows = [(k, f"{v['convergence_time_s']:.2f}", f"{v['u_bias_steady_mps']:+.3f}",
              f"{v['u_rms_mps']:.3f}", "flying" if v["flying"] else "shadow")
             for k, v in report["estimation"].items()]

@@ -102,8 +102,15 @@ def fly_inprocess(design: Design, scenario: Scenario, options: RunOptions = RunO
         accel, gyro = imu.sample(*plant.imu_truth())
         est = fc.estimate  # the estimate the law uses at this tick
         sh = shadow.estimate()
-        cmd = fc.step(accel, gyro)
-        shadow.update(accel, gyro, cmd.elevator_rad, cmd.aileron_rad, cmd.thrust_cmd_n, cmd.voltage_v)
+        try:
+            cmd = fc.step(accel, gyro)
+        except FloatingPointError as exc:
+            rows = rows[:k]
+            log.warning("the flight controller failed at t = %.2f s: %s", t, exc)
+            break
+        with np.errstate(all="ignore"):   # a diverging shadow is logged as it is, not checked
+            shadow.update(accel, gyro, cmd.elevator_rad, cmd.aileron_rad, cmd.thrust_cmd_n,
+                          cmd.voltage_v)
         rows[k] = (t, ref.u_mps, ref.phi_rad, ref.gamma_rad,
                    truth.u_mps, truth.v_mps, truth.w_mps, truth.p_radps, truth.q_radps,
                    truth.r_radps, truth.phi_rad, truth.theta_rad, truth.gamma_rad,

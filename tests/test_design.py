@@ -45,22 +45,77 @@ def test_steady_state_of_eq_19_on_the_linear_model(design):
         assert np.allclose((A - B @ p.K) @ x_ss + B @ (p.G @ r - p.K_i @ z), 0.0, atol=1e-9)
 
 
-def test_observer_error_decays_at_the_rate_of_its_poles(design):
+@pytest.mark.parametrize("kind", ["baseline", "improved"])
+def test_acquisition_error_decays_at_the_rate_of_the_paper_poles(design, kind):
     p = design.nominal.observer
     dt = 1.0 / design.options.imu_rate_hz
-    closed = p.Ad - p.L @ p.C
+    closed = p.error_dynamics(kind, cruise=False)
     rates = np.sort(np.log(np.abs(np.linalg.eigvals(closed))) / dt)
     assert np.allclose(rates, np.sort(np.array(design.options.observer_poles)), atol=1e-6)
-    e = np.ones(p.Ad.shape[0])
+    e = np.ones(closed.shape[0])
     for _ in range(int(3.0 / dt)):   # 3 s: slowest pole -2 1/s leaves e^-6 of the start
         e = closed @ e
     assert np.linalg.norm(e) < 50 * np.exp(-6.0) * np.sqrt(len(e))
 
 
+@pytest.mark.parametrize("kind", ["baseline", "improved"])
+def test_cruise_gain_follows_the_gyros_and_corrects_attitude_slowly(design, kind):
+    """The Kalman gain: stable at every schedule point; the rate estimates take the gyros
+    (gain near 1 per sample); attitude is corrected over tens of seconds, not within one."""
+    for point in (p.observer for p in design.points):
+        closed = point.error_dynamics(kind, cruise=True)
+        assert np.max(np.abs(np.linalg.eigvals(closed))) < 1.0
+        L = point.gain(kind, cruise=True)
+        assert np.all(np.diag(L[3:6, 3:6]) > 0.95)
+        attitude = sorted(-point.poles(kind, cruise=True).real)
+        assert attitude[1] < 0.2   # the slowest corrected modes (1/s), after the r-gyro bias's
+
+
 def test_dc_sensitivity_of_the_airspeed_probe(design):
-    """A constant accelerometer-x error moves u^ by about 1/|X_u| (issue: b_x / |X_u|)."""
-    s = dc_sensitivity(design.nominal.observer)
-    assert -8.0 < s[0, 0] < -2.0
+    """A constant accelerometer-x error moves u^ by about b_x / X_u (issue), X_u = d f_x / d u
+    of the improved observer's own linearisation (thrust falls with airspeed as drag rises);
+    less than that, as the attitude and w estimates take a share of the error."""
+    p = design.nominal.observer
+    s = dc_sensitivity(p)[0, 0]
+    single_state = 1.0 / p.C_prop[0, 0]
+    assert -8.0 < s < -2.0
+    assert 0.4 * single_state > s > single_state
+
+
+def test_dryden_gust_intensities_of_mil_f_8785c():
+    from controller.design import dryden_gust_intensities
+    # Moderate (30 kt at 20 ft) at 100 m and 15 m/s: sigma_w = 1.543 m/s, h = 328.1 ft,
+    # sigma_u = 1.543 / 0.4470^0.4 = 2.126 m/s, L_u = 328.1 / 0.4470^1.2 ft = 262.1 m.
+    q_u, q_v, q_w = dryden_gust_intensities(30 * 0.514444, 100.0, 15.0)
+    assert q_u == pytest.approx(2 * 2.126**2 * 15 / 262.1, rel=2e-3)
+    assert q_v == pytest.approx(1.5 * q_u)
+    assert q_w == pytest.approx(3 * 1.543**2 * 15 / 100.0, rel=2e-3)
+
+
+def test_extended_force_model_against_jsbsim_off_trim(wing, design):
+    """Alpha 5 deg below trim, and a 14 deg sideslip: the rotated, dynamic-pressure-scaled
+    wind-axis model follows JSBSim where the body-axis linearisation misses the lift's tilt
+    (f_x) and the sideslip's dynamic pressure (f_z)."""
+    import math
+    from dataclasses import replace
+    from aircraft.plant import WingPlant
+    point = design.nominal
+    t, obs = point.model.trim, point.observer
+    plant = WingPlant(wing)
+    speed = t.airspeed_mps
+    for alpha, beta in ((t.alpha_rad - math.radians(5.0), 0.0), (t.alpha_rad, math.radians(14.0))):
+        u = speed * math.cos(alpha) * math.cos(beta)
+        v, w = speed * math.sin(beta), speed * math.sin(alpha) * math.cos(beta)
+        c = replace(t.condition(), u_mps=u, v_mps=v, w_mps=w)
+        f_true = plant.evaluate(c).specific_force_mps2
+        x = np.array([u, v, w, 0.0, 0.0, 0.0, t.phi_rad, t.theta_rad])
+        thrust = point.model.D_prop @ np.array([t.thrust_n, t.torque_nm])
+        f_ext = obs.aero_specific_force(x, obs.u_trim[:2]) + thrust
+        f_lin = obs.f_trim + point.model.C_f @ (x - obs.x_trim)
+        err_ext, err_lin = np.abs(f_ext - f_true), np.abs(f_lin - f_true)
+        worst = int(np.argmax(err_lin))
+        assert err_lin[worst] > 0.4                   # m/s^2: what the linear model misses
+        assert err_ext[worst] < 0.25 * err_lin[worst]
 
 
 @pytest.mark.parametrize("options, cause", [
@@ -69,6 +124,9 @@ def test_dc_sensitivity_of_the_airspeed_probe(design):
     (dict(observer_poles=(-2.0,) * 7), "8 needed"),
     (dict(observer_poles=(-2, -3, -4, -5, -6, -7, -8, -900.0)), "too fast"),
     (dict(method="pid"), "poles or lqr"),
+    (dict(observer_gain="fast"), "kalman or poles"),
+    (dict(design_turbulence="hurricane"), "design turbulence"),
+    (dict(acquisition_s=-1.0), "acquisition time"),
 ])
 def test_bad_design_options_are_refused(options, cause):
     with pytest.raises(DesignError, match=cause):

@@ -26,6 +26,11 @@ def paper_report(design):
     return evaluate(fly_inprocess(design, SCENARIOS["paper"], RunOptions(seed=2)), design)
 
 
+@pytest.fixture(scope="module")
+def gusts_report(design):
+    return evaluate(fly_inprocess(design, SCENARIOS["gusts"], RunOptions(seed=3)), design)
+
+
 def _failed(report):
     return [c for c in report["claims"] if not c["ok"]]
 
@@ -50,6 +55,28 @@ def test_improved_observer_beats_the_baseline(paper_report, steps_report):
         est = report["estimation"]
         assert est["improved"]["u_rms_mps"] < est["baseline"]["u_rms_mps"]
     assert paper_report["estimation"]["improved"]["convergence_time_s"] < 2.0
+
+
+def test_gusts_stays_stable_and_the_propeller_probe_holds_in_turbulence(gusts_report):
+    """Moderate Dryden turbulence and a 5 m/s wind over the steps: no stall, no roll-over,
+    bounded tracking errors; the improved observer's u^ stays within a few tenths of m/s of the
+    true airspeed while the baseline's errs by more than 1 m/s RMS."""
+    assert _failed(gusts_report) == []
+    est = gusts_report["estimation"]
+    assert est["improved"]["u_rms_mps"] < 0.25
+    assert est["baseline"]["u_rms_mps"] > 3 * est["improved"]["u_rms_mps"]
+
+
+def test_the_paper_gain_throughout_does_not_fly_in_turbulence(wing):
+    """Why the cruise gain exists: with the pole-placed gain kept after the acquisition, the
+    same turbulence rolls the wing over and the estimate diverges (measured: within 24-38 s);
+    the flight ends there, logged, without an exception."""
+    from controller.design import DesignOptions
+    paper_gain = build_design(wing, DesignOptions(observer_gain="poles"))
+    report = evaluate(fly_inprocess(paper_gain, SCENARIOS["gusts"], RunOptions(seed=3)), paper_gain)
+    safe = report["safety"]
+    assert not report["passed"]
+    assert not safe["completed"] or safe["bank_max_rad"] > 1.0
 
 
 def test_cli_fly_json_csv_and_plot(tmp_path):

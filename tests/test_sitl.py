@@ -324,11 +324,22 @@ def test_plant_frames_follow_the_contract():
 
 
 def test_free_running_reports_lag_when_the_host_cannot_keep_up():
-    plant, port = start_plant("--speed", "500", "--duration", "100")
-    node = start_node(port, "--spin", "0")
-    node_rc, _, node_err = finish(node)
+    """No host runs the physics at 500x: the plant warns while running (every 5 s of wall
+    time) and sums up at the end. A fake node answers each sample at once with trim-like
+    commands, so that the lag is the plant's (a real node that falls behind a free-running
+    plant flies on stale commands and loses the aircraft)."""
+    plant, port = start_plant("--speed", "500", "--duration", "160")
+    fake = FakeNode(port)
+    fake.send(pack_heartbeat(fake.mav, 1, 0, 128, 0, 4))
+    while True:
+        data = fake.sock.recv(65536)
+        if not data:
+            break
+        for m in fake.parser.feed(data):
+            if m.get_msgId() == 107:
+                fake.send(fake.command(m.time_usec, [-0.54, -0.54, 0.57]))
     rc, out, err = finish(plant)
-    assert rc == 0 and node_rc == 0, err + node_err
+    assert rc == 0, err
     assert "could not keep up with 500x real time" in err
     assert "cannot keep up" in err  # the periodic warning while running
 
