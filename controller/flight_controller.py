@@ -19,6 +19,12 @@ from observer.luenberger import KINDS, LuenbergerObserver, StateEstimate
 MAX_AIRSPEED_MPS = 150.0
 MAX_RATE_RADPS = 30.0
 
+def diverged(x: np.ndarray) -> bool:
+    """Whether an observer's state ``x`` (u, v, w, p, q, r, phi, theta) has left the envelope."""
+    return not (np.all(np.isfinite(x)) and np.max(np.abs(x[:3])) < MAX_AIRSPEED_MPS
+                and np.max(np.abs(x[3:6])) < MAX_RATE_RADPS)
+
+
 # The warm-up (DesignOptions.acquisition_s): the observer starts from the trim (paper eq. 32:
 # X^0 = 0) while the aircraft may be far from it (eq. 31: a 0.5 rad bank). Feeding the law with
 # the estimate before it has converged makes it act on a wrong state, and with the wrong
@@ -117,7 +123,6 @@ class FlightController:
         self.estimate = self.observer.update(accel, gyro, cmd.elevator_rad, cmd.aileron_rad,
                                              cmd.thrust_cmd_n, cmd.voltage_v)
         x = self.observer.x
-        if not (np.all(np.isfinite(x)) and np.max(np.abs(x[:3])) < MAX_AIRSPEED_MPS
-                and np.max(np.abs(x[3:6])) < MAX_RATE_RADPS):
+        if diverged(x):
             raise FloatingPointError(f"observer diverged (estimate u, v, w = {x[:3].round(1).tolist()} "
                                      f"m/s, p, q, r = {x[3:6].round(1).tolist()} rad/s)")

@@ -32,6 +32,7 @@ class Scenario:
     wind_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
     turbulence: str = "none"
     gamma_held_at_limit: bool = False   # the reference asks more than the airframe can fly
+    altitude_m: float = 100.0           # above the ground at the start
 
     def segment_at(self, t_s: float) -> Segment:
         seg = self.segments[0]
@@ -70,7 +71,10 @@ SCENARIOS: dict[str, Scenario] = {
         initial_deviation=(1.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.5, 0.0), gamma_held_at_limit=True),
     "steps": Scenario("steps", "u +5 m/s, phi -0.5 rad, a feasible climb, and back",
                       STEPS_DURATION_S, _STEPS),
+    # The law holds a climb slope relative to the air, so the wing rises and sinks with the air
+    # mass: sigma_w sqrt(2 t L_w / V), 55-100 m RMS over the run in moderate turbulence. It
+    # starts high enough not to meet the ground.
     "gusts": Scenario("gusts", "level flight and the steps in moderate Dryden turbulence and a "
                       "steady 5 m/s wind", STEPS_DURATION_S, _STEPS, wind_ned_mps=(5.0, 0.0, 0.0),
-                      turbulence="moderate"),
+                      turbulence="moderate", altitude_m=300.0),
 }

@@ -16,8 +16,9 @@ import numpy as np
 
 from aircraft.plant import WingPlant
 from controller.design import Design
-from controller.flight_controller import FlightController, design_observer, shadow_kind
+from controller.flight_controller import FlightController, design_observer, diverged, shadow_kind
 from controller.scenarios import Scenario
+from observer.luenberger import StateEstimate
 from sitl.sensors import ImuModel, ImuSpec
 
 log = logging.getLogger(__name__)
@@ -31,6 +32,10 @@ CSV_COLUMNS = (
        "u_est_shadow", "phi_est_shadow", "theta_est_shadow", "w_est_shadow", "gamma_est",
        "accel_x", "accel_y", "accel_z", "gyro_x", "gyro_y", "gyro_z")
 )
+
+
+_NAN_ESTIMATE = StateEstimate(*(math.nan,) * 8, gyro_bias_radps=(math.nan,) * 3,
+                              omega_radps=math.nan, thrust_n=math.nan)
 
 
 @dataclass(frozen=True)
@@ -70,7 +75,8 @@ def initial_condition(design: Design, scenario: Scenario):
     d = scenario.initial_deviation
     return replace(c, u_mps=c.u_mps + d[0], v_mps=c.v_mps + d[1], w_mps=c.w_mps + d[2],
                    p_radps=c.p_radps + d[3], q_radps=c.q_radps + d[4], r_radps=c.r_radps + d[5],
-                   phi_rad=c.phi_rad + d[6], theta_rad=c.theta_rad + d[7])
+                   phi_rad=c.phi_rad + d[6], theta_rad=c.theta_rad + d[7],
+                   altitude_m=scenario.altitude_m)
 
 
 def fly_inprocess(design: Design, scenario: Scenario, options: RunOptions = RunOptions(),
@@ -93,6 +99,7 @@ def fly_inprocess(design: Design, scenario: Scenario, options: RunOptions = RunO
     trim_u = design.nominal.model.trim.u_mps
     n = int(round(scenario.duration_s * imu_rate))
     rows = np.empty((n, len(CSV_COLUMNS)))
+    shadow_alive = True
     wall0 = time.perf_counter()
     for k in range(n):
         t = k / imu_rate
@@ -101,16 +108,19 @@ def fly_inprocess(design: Design, scenario: Scenario, options: RunOptions = RunO
         truth = plant.truth()
         accel, gyro = imu.sample(*plant.imu_truth())
         est = fc.estimate  # the estimate the law uses at this tick
-        sh = shadow.estimate()
+        sh = shadow.estimate() if shadow_alive else _NAN_ESTIMATE
         try:
             cmd = fc.step(accel, gyro)
         except FloatingPointError as exc:
             rows = rows[:k]
             log.warning("the flight controller failed at t = %.2f s: %s", t, exc)
             break
-        with np.errstate(all="ignore"):   # a diverging shadow is logged as it is, not checked
+        if shadow_alive:   # a diverged shadow is logged as NaN from then on
             shadow.update(accel, gyro, cmd.elevator_rad, cmd.aileron_rad, cmd.thrust_cmd_n,
                           cmd.voltage_v)
+            if diverged(shadow.x):
+                shadow_alive = False
+                log.warning("the shadow %s observer diverged at t = %.2f s", shadow.kind, t)
         rows[k] = (t, ref.u_mps, ref.phi_rad, ref.gamma_rad,
                    truth.u_mps, truth.v_mps, truth.w_mps, truth.p_radps, truth.q_radps,
                    truth.r_radps, truth.phi_rad, truth.theta_rad, truth.gamma_rad,

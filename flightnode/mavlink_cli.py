@@ -96,7 +96,8 @@ def _world_options(args: argparse.Namespace):
     turb = args.turbulence if args.turbulence is not None else (sc.turbulence if sc else "none")
     return WorldOptions(airframe=args.airframe, airspeed_mps=args.airspeed, imu_rate_hz=args.imu_rate,
                         physics_rate_hz=args.physics_rate, wind_ned_mps=wind, turbulence=turb,
-                        seed=args.seed, initial_deviation=sc.initial_deviation if sc else (0.0,) * 8)
+                        seed=args.seed, initial_deviation=sc.initial_deviation if sc else (0.0,) * 8,
+                        altitude_m=sc.altitude_m if sc else 100.0)
 
 
 def _say(text: str, stream=sys.stdout) -> None:

@@ -160,13 +160,16 @@ def estimation_metrics(log) -> dict[str, dict]:
 def safety(log, design: Design) -> dict:
     trim = design.nominal.model.trim
     # gamma_limit is +inf where no limit applies (lift and thrust to spare): not a fault.
-    finite = all(np.all(np.isfinite(v)) for k, v in log.columns.items() if k != "gamma_limit")
+    # A shadow observer that diverged is logged as NaN: its fault, not the flight's.
+    finite = all(np.all(np.isfinite(v)) for k, v in log.columns.items()
+                 if k != "gamma_limit" and "shadow" not in k)
     return {"alpha_max_rad": float(np.max(log["alpha_rad"])),
             "alpha_stall_rad": trim.alpha_stall_rad,
             "airspeed_min_mps": float(np.min(log["airspeed_mps"])),
             "stall_speed_mps": trim.stall_speed_mps,
             "altitude_change_max_m": float(np.max(np.abs(log["altitude_m"] - log["altitude_m"][0]))),
             "bank_max_rad": float(np.max(np.abs(log["phi"]))),
+            "altitude_min_m": float(np.min(log["altitude_m"])),
             "finite": bool(finite),
             "completed": bool(log.sim_time_s >= log.scenario.duration_s - 1e-6)}
 
@@ -186,6 +189,8 @@ def evaluate(log, design: Design) -> dict:
         _claim("alpha stays below the stall (rad)", safe["alpha_max_rad"], safe["alpha_stall_rad"]),
         _claim("airspeed stays above 1.1 V_s (m/s)", safe["airspeed_min_mps"],
                1.1 * safe["stall_speed_mps"], ">"),
+        # JSBSim flies on below the terrain (the wing has no landing gear): that is a crash.
+        _claim("stays above the ground (m)", safe["altitude_min_m"], 0.0, ">"),
     ]
     steps = step_metrics(log)
     errors = steady_errors(log)
@@ -210,7 +215,7 @@ def evaluate(log, design: Design) -> dict:
     elif name == "gusts":
         # Stable: no roll-over, and tracking errors bounded well below what a divergence gives.
         # For scale, the law fed with the true state flies the same turbulence with RMS errors
-        # of 1.03 m/s and 0.194 rad (README); the gust's own sigma_u is 2.1 m/s. The altitude is
+        # of 1.03 m/s and 0.20 rad (README); the gust's own sigma_u is 1.5 m/s at 300 m. The altitude is
         # reported, not claimed: the law holds a climb slope, not a height.
         rms = tracking_rms(log)
         claims.append(_claim("bank stays below 60 deg (rad)", safe["bank_max_rad"], math.radians(60)))

@@ -5,8 +5,12 @@ force, so u^ errs by about b_x / |X_u| (X_u: how the x specific force changes wi
 drag and propeller together); an error in the propeller model does the same through the thrust
 it predicts. This sweep flies level flight in closed loop with a forced accelerometer x-bias
 (0 … 0.1 m/s^2) and with the plant's propeller thrust off its table by ±5 %, and measures the
-steady u^ - u of each run against the prediction b_x / X_u, X_u computed from the design
-model: the drag derivative of C_f plus the propeller's thrust slope at constant voltage.
+steady u^ - u of each run against two predictions from the design model:
+
+* b_x / X_u, X_u the drag derivative of C_f plus the propeller's thrust slope at constant
+  voltage (the issue's single-state argument);
+* the observer's own steady state (``observer.luenberger.dc_sensitivity``), in which the
+  attitude and w estimates take a share of the error, so that u^ errs by less.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from controller.design import Design
 from controller.scenarios import SCENARIOS
 from flightnode.harness import RunOptions, fly_inprocess
 from aircraft.propulsion import omega_for_voltage, simplified_thrust_n
+from observer.luenberger import dc_sensitivity
 
 ACCEL_BIASES_MPS2 = (0.0, 0.025, 0.05, 0.075, 0.1)
 THRUST_ERRORS = (-0.05, 0.05)
@@ -51,7 +56,8 @@ def probe_slope_per_s(design: Design, h_mps: float = 0.1) -> float:
 
 def run_sensitivity(design: Design, seed: int = 0, observer: str = "improved") -> dict:
     """Rows of (what, value, steady u^ - u, predicted) for both sweeps."""
-    gain = 1.0 / probe_slope_per_s(design)   # d u^ / d b_x, s
+    single_state = 1.0 / probe_slope_per_s(design)   # d u^ / d b_x, s
+    gain = float(dc_sensitivity(design.nominal.observer, observer, cruise=True)[0, 0])
     base = RunOptions(observer=observer, seed=seed, accel_bias_mps2=(0.0, 0.0, 0.0))
     zero = _steady_u_error(design, base)
     rows = [{"what": "accel x bias (m/s^2)", "value": b,
@@ -66,7 +72,8 @@ def run_sensitivity(design: Design, seed: int = 0, observer: str = "improved") -
                      "predicted_mps": gain * e * trim_thrust / design.airframe.mass_kg})
     slope = np.polyfit(ACCEL_BIASES_MPS2, [r["u_error_mps"] for r in rows[:len(ACCEL_BIASES_MPS2)]], 1)[0]
     return {"scenario": "sensitivity", "observer": observer, "rows": rows,
-            "predicted_u_per_fx_s": gain, "measured_slope_u_per_fx_s": float(slope)}
+            "predicted_u_per_fx_s": gain, "single_state_u_per_fx_s": single_state,
+            "measured_slope_u_per_fx_s": float(slope)}
 
 
 def summary(report: dict) -> str:
@@ -76,7 +83,8 @@ def summary(report: dict) -> str:
     for r in report["rows"]:
         lines.append(f"{r['what']:<24}{r['value']:>9.3f}{r['u_error_mps']:>15.3f}{r['predicted_mps']:>18.3f}")
     lines += ["", f"u^ error per m/s^2 of accelerometer x-bias: measured {report['measured_slope_u_per_fx_s']:.2f} s, "
-              f"predicted 1/X_u {report['predicted_u_per_fx_s']:.2f} s"]
+              f"predicted by the observer's steady state {report['predicted_u_per_fx_s']:.2f} s "
+              f"(1/X_u alone: {report['single_state_u_per_fx_s']:.2f} s)"]
     return "\n".join(lines)
 
 
@@ -88,7 +96,7 @@ def plot(report: dict, path: str) -> None:
     thrust = [r for r in report["rows"] if r["what"].startswith("thrust")]
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
     ax[0].plot([r["value"] for r in bias], [r["u_error_mps"] for r in bias], "o-", label="measured")
-    ax[0].plot([r["value"] for r in bias], [r["predicted_mps"] for r in bias], "--", label="b_x / X_u")
+    ax[0].plot([r["value"] for r in bias], [r["predicted_mps"] for r in bias], "--", label="observer steady state")
     ax[0].set_xlabel("accelerometer x bias (m/s^2)"); ax[0].set_ylabel("steady u^ - u (m/s)")
     ax[0].legend(); ax[0].set_title("airspeed error against accelerometer bias")
     ax[1].plot([100 * r["value"] for r in thrust], [r["u_error_mps"] for r in thrust], "o", label="measured")

@@ -104,11 +104,12 @@ class WorldOptions:
     turbulence: str = "none"
     seed: int = 0
     initial_deviation: tuple[float, ...] = (0.0,) * 8   # added to trim (u v w p q r phi theta)
+    altitude_m: float = 100.0                # above the ground at the start
     imu: ImuSpec = field(default_factory=ImuSpec)
     sensors: SensorSpec = field(default_factory=SensorSpec)
 
     def __post_init__(self) -> None:
-        for name in ("imu_rate_hz", "physics_rate_hz", "truth_rate_hz", "airspeed_mps"):
+        for name in ("imu_rate_hz", "physics_rate_hz", "truth_rate_hz", "airspeed_mps", "altitude_m"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be a positive number, got {value}")
@@ -173,7 +174,7 @@ class SimWorld:
         x0 = dataclasses.replace(
             x0, u_mps=x0.u_mps + d[0], v_mps=x0.v_mps + d[1], w_mps=x0.w_mps + d[2],
             p_radps=x0.p_radps + d[3], q_radps=x0.q_radps + d[4], r_radps=x0.r_radps + d[5],
-            phi_rad=x0.phi_rad + d[6], theta_rad=x0.theta_rad + d[7])
+            phi_rad=x0.phi_rad + d[6], theta_rad=x0.theta_rad + d[7], altitude_m=options.altitude_m)
         self.plant.start(x0, options.wind_ned_mps)
         self.plant.set_turbulence(options.turbulence, options.seed)
         self.imu = ImuModel(options.imu, options.imu_rate_hz, options.seed)

@@ -21,6 +21,7 @@ def test_accelerometer_bias_biases_airspeed_linearly(report):
     assert np.all(np.diff(errors) < 0.0)          # more x-bias, lower u^ (thrust-minus-drag)
     slope = report["measured_slope_u_per_fx_s"]
     assert -6.0 < slope < -1.5                    # of the order of 1 / X_u
+    assert slope == pytest.approx(report["predicted_u_per_fx_s"], rel=0.15)   # the observer's DC gain
     fit = np.polyval(np.polyfit(ACCEL_BIASES_MPS2, errors, 1), ACCEL_BIASES_MPS2)
     assert np.max(np.abs(fit - errors)) < 0.03    # linear, as the steady-state argument says
 
