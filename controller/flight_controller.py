@@ -20,9 +20,13 @@ MAX_AIRSPEED_MPS = 150.0
 MAX_RATE_RADPS = 30.0
 
 def diverged(x: np.ndarray) -> bool:
-    """Whether an observer's state ``x`` (u, v, w, p, q, r, phi, theta) has left the envelope."""
-    return not (np.all(np.isfinite(x)) and np.max(np.abs(x[:3])) < MAX_AIRSPEED_MPS
-                and np.max(np.abs(x[3:6])) < MAX_RATE_RADPS)
+    """Whether an observer's state ``x`` (u, v, w, p, q, r, phi, theta) has left the envelope
+    (NaN fails every comparison, so it counts as out)."""
+    u, v, w, p, q, r, phi, theta = x.tolist()
+    a, o = MAX_AIRSPEED_MPS, MAX_RATE_RADPS
+    inside = (abs(u) < a and abs(v) < a and abs(w) < a and abs(p) < o and abs(q) < o
+              and abs(r) < o and abs(phi) < 1e6 and abs(theta) < 1e6)
+    return not inside
 
 
 # The warm-up (DesignOptions.acquisition_s): the observer starts from the trim (paper eq. 32:
@@ -108,7 +112,7 @@ class FlightController:
                 raise ValueError("first IMU sample is not finite")
             self._pending = None
             return self.last_command
-        cmd = self.law.step(self.estimate, self.reference) if self.engaged else self._trim_command
+        cmd = self.law.command(self.estimate, self.reference) if self.engaged else self._trim_command
         self._ticks += 1
         self._pending = (accel, gyro, cmd)
         self.last_command = cmd
@@ -120,6 +124,7 @@ class FlightController:
             return
         accel, gyro, cmd = self._pending
         self._pending = None
+        self.law.advance()
         self.estimate = self.observer.update(accel, gyro, cmd.elevator_rad, cmd.aileron_rad,
                                              cmd.thrust_cmd_n, cmd.voltage_v)
         x = self.observer.x

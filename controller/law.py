@@ -22,7 +22,6 @@ climb slope, and the clip is reported in the command.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,7 +30,7 @@ from controller.design import (
     Design, PointDesign, lift_per_weight_per_v2, max_climb_slope_rad, stall_limit_rad,
     voltage_for_thrust_v,
 )
-from observer.luenberger import StateEstimate, zoh as _zoh
+from observer.luenberger import GRID_STEP_MPS, StateEstimate, zoh as _zoh
 
 
 @dataclass(frozen=True)
@@ -95,11 +94,13 @@ class UPhiGammaLaw:
         self._speeds = design.airspeeds_mps
         self._lo, self._hi = float(self._speeds[0]), float(self._speeds[-1])
         self._v = np.zeros(14)
-        self._points = [_law_point(p) for p in design.points]
         self._design_points = design.points
         self.z = np.zeros(3)
-        self._sigma = math.nan
-        self._cur: tuple[_LawPoint, PointDesign] | None = None
+        # The gains interpolated between the schedule points on a fine airspeed grid, built once.
+        points = [_law_point(p) for p in design.points]
+        self._grid_lo = self._lo
+        n = max(int(round((self._hi - self._lo) / GRID_STEP_MPS)) + 1, 1)
+        self._grid = [self._interpolated(points, self._lo + k * GRID_STEP_MPS) for k in range(n)]
         self.approach = False
         self.rates = ReferenceRates()
         self._flown: np.ndarray | None = None
@@ -109,8 +110,20 @@ class UPhiGammaLaw:
         self._Am, self._Bm = _zoh(nominal.model.A - nominal.model.B @ nominal.K,
                                   nominal.model.B @ nominal.G, dt_s)
         self.x_m = np.zeros(8)
+        self._pending: tuple[np.ndarray, np.ndarray, bool] | None = None
         self._climb: tuple[float, float] | None = None
         self._lift_per_v2 = {a: lift_per_weight_per_v2(design, a) for a in (False, True)}
+
+    def advance(self) -> None:
+        """The integrators (held while an actuator saturates) and the reference model, over the
+        period of the last ``command``."""
+        if self._pending is None:
+            return
+        y, r, saturated = self._pending
+        self._pending = None
+        if self.integral and not saturated:
+            self.z += (y - (self._y0 + self._Cm @ self.x_m)) * self.dt_s
+        self.x_m = self._Am @ self.x_m + self._Bm @ (r - self._y0)
 
     def _prefilter(self, r: tuple[float, float, float], y: np.ndarray) -> np.ndarray:
         """The flown reference: moves towards ``r`` at the rates of ``self.rates``."""
@@ -123,20 +136,20 @@ class UPhiGammaLaw:
         return f
 
     def _point(self, airspeed_mps: float) -> tuple[_LawPoint, PointDesign]:
-        sigma = min(max(airspeed_mps, self._lo), self._hi)
-        if self._cur is not None and abs(sigma - self._sigma) < 0.05:
-            return self._cur
-        self._sigma = sigma
-        i = int(np.clip(np.searchsorted(self._speeds, sigma) - 1, 0, max(len(self._speeds) - 2, 0)))
-        if len(self._points) == 1:
-            self._cur = (self._points[0], self._design_points[0])
-            return self._cur
+        """The law at the grid airspeed nearest ``airspeed_mps``, with its nearest schedule
+        point (for the propeller offsets)."""
+        i = int(round((airspeed_mps - self._grid_lo) / GRID_STEP_MPS))
+        return self._grid[min(max(i, 0), len(self._grid) - 1)]
+
+    def _interpolated(self, points: list[_LawPoint], sigma: float) -> tuple[_LawPoint, PointDesign]:
+        if len(points) == 1:
+            return points[0], self._design_points[0]
+        i = int(np.clip(np.searchsorted(self._speeds, sigma) - 1, 0, len(points) - 2))
         w = (sigma - self._speeds[i]) / (self._speeds[i + 1] - self._speeds[i])
-        a, b = self._points[i], self._points[i + 1]
+        a, b = points[i], points[i + 1]
         mixed = _LawPoint(**{n: (1 - w) * getattr(a, n) + w * getattr(b, n)
                              for n in _LawPoint.__dataclass_fields__})
-        self._cur = (mixed, self._design_points[i if w < 0.5 else i + 1])
-        return self._cur
+        return mixed, self._design_points[i if w < 0.5 else i + 1]
 
     def gamma_limit_rad(self, airspeed_mps: float, ref: Reference) -> float:
         """The tighter of the stall protection (eq. 25) and the thrust-limited climb."""
@@ -148,6 +161,14 @@ class UPhiGammaLaw:
         return min(self._climb[1], stall)
 
     def step(self, est: StateEstimate, ref: Reference) -> Command:
+        """The command for the coming period, then the integrators' and reference model's
+        advance (``command`` and ``advance`` apart let a node send before it advances)."""
+        cmd = self.command(est, ref)
+        self.advance()
+        return cmd
+
+    def command(self, est: StateEstimate, ref: Reference) -> Command:
+        """The command for the coming period from the estimate and the reference."""
         af = self.design.airframe
         lp, dp = self._point(est.u_mps)
         limit = self.gamma_limit_rad(est.u_mps, ref)
@@ -173,10 +194,7 @@ class UPhiGammaLaw:
         saturated = not (0.0 < voltage < v_batt) or max(abs(left), abs(right)) >= emax
         voltage = min(max(voltage, 0.0), v_batt)           # eq. 23
         left, right = min(max(left, -emax), emax), min(max(right, -emax), emax)
-        y_model = self._y0 + self._Cm @ self.x_m
-        if self.integral and not saturated:
-            self.z += (y - y_model) * self.dt_s
-        self.x_m = self._Am @ self.x_m + self._Bm @ (r - self._y0)
+        self._pending = (y, r, saturated)
         return Command(delta_left_rad=left, delta_right_rad=right, voltage_v=voltage,
                        elevator_rad=0.5 * (left + right), aileron_rad=0.5 * (right - left),
                        thrust_cmd_n=thrust, gamma_ref_rad=gamma_ref, gamma_limit_rad=limit,

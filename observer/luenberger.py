@@ -76,6 +76,7 @@ log = logging.getLogger(__name__)
 N_X = 8
 N_BIAS = 3
 N_Z = N_X + N_BIAS
+GRID_STEP_MPS = 0.05   # airspeed resolution of the run-time schedule
 G0 = 9.80665
 KINDS = ("baseline", "improved")
 
@@ -352,6 +353,67 @@ class StateEstimate:
         return math.asin(max(-1.0, min(1.0, climb / max(self.airspeed_mps, 1e-3))))
 
 
+@dataclass(frozen=True)
+class StepMatrices:
+    """One observer update packed into a single product, at one schedule point.
+
+    z_{k+1} = M v + c with v = (z, du, accel, gyro, a_seen, a_next, kin(x)): z = (x - x*, b),
+    du the inputs for the coming period, a_seen and a_next the extended model's aerodynamic
+    force with the surfaces of the period measured and of the coming one, kin(x) the exact
+    kinematics (``kinematics``). M holds Ad, Bd, the gain and what the linear force and
+    kinematics they contain must give back: ``step_matrices`` derives it.
+    """
+
+    M: np.ndarray               # (11, 11 + m + 6 + 14)
+    c: np.ndarray               # (11,)
+    x_trim: np.ndarray          # (8,)
+    u_trim: np.ndarray          # (m,) m = 4 (improved: dE, dA, F, Q) or 3 (baseline)
+    f_wind_trim: np.ndarray     # (3,)
+    K_w: np.ndarray             # (3, 8)
+    D_w: np.ndarray             # (3, 2)
+    airspeed_trim_mps: float
+    thrust_offset_n: float
+    torque_offset_nm: float
+    rotor_gain: float           # 1 - exp(-T / tau_rotor)
+
+
+def step_matrices(p: ObserverPoint, kind: str, cruise: bool) -> StepMatrices:
+    """The packed update of an observer of ``kind`` at point ``p`` (see ``StepMatrices``).
+
+    With L = (L_f, L_g) on the accelerometer and gyro rows, E3 and E8 the embeddings of the
+    velocity rows and of the 8 states, P the propulsive columns of the force's D:
+    z+ = Ad z + Bd du + L_f (accel - f* - (a_seen - f_a* + P du)) + L_g (gyro - p - b)
+         + T E8 (kin(x) - kin* - J_kin dx) + T E3 (a_next - f_a* + P du - C_f dx - D du).
+    """
+    improved = kind == "improved"
+    Bd, D = (p.Bd_prop, p.D_prop) if improved else (p.Bd_lin, p.D_lin)
+    m = Bd.shape[1]
+    L = p.gain(kind, cruise)
+    L_f, L_g = L[:, :3], L[:, 3:]
+    dt = p.dt_s
+    D_force = D[:3]
+    P = D_force.copy()
+    P[:, :2] = 0.0
+    E3 = np.eye(N_Z)[:, :3]
+    E8 = np.eye(N_Z)[:, :N_X]
+    S = p.C[3:]                                   # gyro = p + b
+    J = np.zeros((N_X, N_Z))
+    J[:, :N_X] = p.J_kin
+    C_f = np.zeros((3, N_Z))
+    C_f[:, :N_X] = p.C[:3, :N_X]
+    f_aero = _to_body(p.x_trim, p.airspeed_trim_mps) @ p.f_wind_trim
+    M = np.hstack([
+        p.Ad - L_g @ S - dt * E8 @ J - dt * E3 @ C_f,
+        Bd - L_f @ P + dt * E3 @ (P - D_force),
+        L_f, L_g, -L_f, dt * E3, dt * E8])
+    c = L_f @ (f_aero - p.f_trim) - dt * E8 @ kinematics(p.x_trim) - dt * E3 @ f_aero
+    motor_tau = p.rotor_time_constant_s
+    return StepMatrices(M=M, c=c, x_trim=p.x_trim, u_trim=p.u_trim[:m], f_wind_trim=p.f_wind_trim,
+                        K_w=p.K_w, D_w=p.D_w, airspeed_trim_mps=p.airspeed_trim_mps,
+                        thrust_offset_n=p.thrust_offset_n, torque_offset_nm=p.torque_offset_nm,
+                        rotor_gain=1.0 - math.exp(-dt / motor_tau))
+
+
 class LuenbergerObserver:
     """Runtime observer: one ``update`` per IMU sample, scheduled on its airspeed estimate.
 
@@ -366,47 +428,34 @@ class LuenbergerObserver:
             raise ValueError(f"observer {kind!r}: one of {', '.join(KINDS)}")
         self.kind = kind
         self._acquiring = max(int(acquisition_updates), 0)
+        speeds = np.asarray(airspeeds_mps, dtype=float)
+        self._lo = float(speeds[0])
+        # The packed update on a fine airspeed grid, both phases, built once (a few ms): the
+        # model interpolated between its schedule neighbours, then packed.
+        n = max(int(round((float(speeds[-1]) - self._lo) / GRID_STEP_MPS)) + 1, 1)
+        grid = [interpolate_point(speeds, points, self._lo + i * GRID_STEP_MPS) for i in range(n)]
+        self._grid = {phase: [step_matrices(p, kind, phase and cruise_gain) for p in grid]
+                      for phase in (False, True)}
         self._cruise_gain = cruise_gain
-        self._speeds = np.asarray(airspeeds_mps, dtype=float)
-        self._lo, self._hi = float(self._speeds[0]), float(self._speeds[-1])
-        self._points = points
         self._prop = prop
         self._motor = motor
-        self._dt = dt_s
-        self._sigma = math.nan
-        self._cur: ObserverPoint | None = None
         start = points[initial_index]
         self.x = start.x_trim.copy()        # absolute state estimate (paper eq. 32: X^0 = trim)
         self.bias = np.zeros(N_BIAS)
         self.omega_radps = float(start.omega_trim_radps)
         self.thrust_n = float(start.u_trim[2])
-        self._prev: np.ndarray | None = None
+        self._prev: tuple[float, ...] | None = None
 
     @property
     def cruising(self) -> bool:
         """True once the acquisition phase is over and the cruise gain is in use."""
         return self._acquiring == 0 and self._cruise_gain
 
-    def point(self) -> ObserverPoint:
-        """The observer matrices interpolated at the current airspeed estimate."""
-        sigma = min(max(float(self.x[0]), self._lo), self._hi)
-        if self._cur is not None and abs(sigma - self._sigma) < 0.05:
-            return self._cur
-        self._sigma = sigma
-        p = interpolate_point(self._speeds, self._points, sigma)
-        self._cur = p
-        # z_{k+1} = Ad z + Bd u_k + L e_k: one product with [z, u_k, e_k].
-        if self.kind == "improved":
-            Bd, D = p.Bd_prop, p.D_prop
-        else:
-            Bd, D = p.Bd_lin, p.D_lin
-        self._M = np.hstack([p.Ad, Bd, p.gain(self.kind, self.cruising)])
-        self._D_force = D[:3]
-        self._f_aero_trim = p.aero_specific_force(p.x_trim, p.u_trim[:2])
-        self._u_trim = p.u_trim[:Bd.shape[1]]
-        self._kin_trim = kinematics(p.x_trim)
-        self._rotor_gain = 1.0 - math.exp(-self._dt / p.rotor_time_constant_s)
-        return p
+    def _step(self) -> StepMatrices:
+        """The update's matrices at the grid airspeed nearest the estimate."""
+        steps = self._grid[self._acquiring == 0]
+        i = int(round((float(self.x[0]) - self._lo) / GRID_STEP_MPS))
+        return steps[min(max(i, 0), len(steps) - 1)]
 
     def update(self, accel_mps2: np.ndarray, gyro_radps: np.ndarray, elevator_rad: float,
                aileron_rad: float, thrust_cmd_n: float, voltage_v: float) -> StateEstimate:
@@ -418,50 +467,39 @@ class LuenbergerObserver:
         extended force add to the linear dynamics. Returns the estimate for t_{k+1}, which the
         law uses at the next sample.
         """
-        p = self.point()
+        s = self._step()
+        x = self.x
         if self.kind == "improved":
-            u_air = max(float(self.x[0]), 1.0)
+            u_air = max(float(x[0]), 1.0)
             motor = self._motor
             omega_ss = omega_for_voltage(
-                voltage_v - motor.resistance_ohm * motor.kv_radps_per_v * p.torque_offset_nm,
+                voltage_v - motor.resistance_ohm * motor.kv_radps_per_v * s.torque_offset_nm,
                 u_air, self._prop, motor)
-            thrust = simplified_thrust_n(self.omega_radps, u_air, self._prop) + p.thrust_offset_n
-            torque = simplified_torque_nm(self.omega_radps, u_air, self._prop) + p.torque_offset_nm
+            thrust = simplified_thrust_n(self.omega_radps, u_air, self._prop) + s.thrust_offset_n
+            torque = simplified_torque_nm(self.omega_radps, u_air, self._prop) + s.torque_offset_nm
             now = (elevator_rad, aileron_rad, thrust, torque)
             # The rotor follows the applied voltage with its own lag (eq. 10-11 dynamics).
-            self.omega_radps += (omega_ss - self.omega_radps) * self._rotor_gain
+            self.omega_radps += (omega_ss - self.omega_radps) * s.rotor_gain
             self.thrust_n = thrust
         else:
             now = (elevator_rad, aileron_rad, thrust_cmd_n)
             self.thrust_n = thrust_cmd_n
         prev = self._prev if self._prev is not None else now
-        x = self.x
-        dx = x - p.x_trim
-        du = np.array(now) - self._u_trim
-        to_body = _to_body(x, p.airspeed_trim_mps)
-        # Deviations from the trim's specific force: the rotor's force as it is now, the
-        # surfaces of the period measured (f_seen) and of the coming one (f_next).
-        f_prop = self._D_force[:, 2:] @ du[2:] - self._f_aero_trim
-        f_wind = p.f_wind_trim + p.K_w @ dx
-        f_seen = to_body @ (f_wind + p.D_w @ (np.array(prev[:2]) - self._u_trim[:2])) + f_prop
-        f_next = to_body @ (f_wind + p.D_w @ du[:2]) + f_prop
-        w = np.empty(N_Z + len(now) + 6)
-        w[:N_X] = dx
-        w[N_X:N_Z] = self.bias
-        w[N_Z:N_Z + len(now)] = du
-        w[-6:-3] = accel_mps2 - p.f_trim - f_seen
-        w[-3:] = gyro_radps - x[3:6] - self.bias
-        z = self._M @ w
         self._prev = now
-        residual = kinematics(x) - self._kin_trim - p.J_kin @ dx
-        # The extended force against the linear one that Ad and Bd hold.
-        residual[:3] += f_next - p.C[:3, :N_X] @ dx - self._D_force @ du
-        self.x = p.x_trim + z[:N_X] + self._dt * residual
+        dx = x - s.x_trim
+        du = np.array(now) - s.u_trim
+        e0, a0 = s.u_trim[0], s.u_trim[1]
+        # The aerodynamic force of the extended model, surfaces of the period measured (column
+        # 0) and of the coming one (column 1).
+        surfaces = np.array(((prev[0] - e0, now[0] - e0), (prev[1] - a0, now[1] - a0)))
+        wind = (s.f_wind_trim + s.K_w @ dx)[:, None] + s.D_w @ surfaces
+        aero = _to_body(x, s.airspeed_trim_mps) @ wind
+        z = s.M @ np.concatenate((dx, self.bias, du, accel_mps2, gyro_radps, aero[:, 0],
+                                  aero[:, 1], kinematics(x))) + s.c
+        self.x = s.x_trim + z[:N_X]
         self.bias = z[N_X:]
         if self._acquiring:
             self._acquiring -= 1
-            if self._acquiring == 0:
-                self._cur = None   # the next point() builds the cruise matrices
         return self.estimate()
 
     def estimate(self) -> StateEstimate:
