@@ -28,7 +28,7 @@ from aircraft.propulsion import (
     omega_for_voltage, simplified_thrust_n, voltage_for_omega,
 )
 from aircraft.trim import LinearModel, TrimError, linearise, trim_level
-from observer.luenberger import CruiseNoise, ObserverPoint, design_observer_point
+from observer.model import CruiseNoise, ObserverPoint, design_observer_point
 
 log = logging.getLogger(__name__)
 

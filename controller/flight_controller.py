@@ -12,7 +12,8 @@ import numpy as np
 
 from controller.design import Design
 from controller.law import Command, Reference, UPhiGammaLaw
-from observer.luenberger import KINDS, LuenbergerObserver, StateEstimate
+from observer.luenberger import LuenbergerObserver, StateEstimate
+from observer.model import KINDS
 
 
 # Beyond these the estimate is no longer an aircraft's state: the observer has diverged.

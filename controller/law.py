@@ -30,7 +30,8 @@ from controller.design import (
     Design, PointDesign, lift_per_weight_per_v2, max_climb_slope_rad, stall_limit_rad,
     voltage_for_thrust_v,
 )
-from observer.luenberger import GRID_STEP_MPS, StateEstimate, zoh as _zoh
+from observer.luenberger import GRID_STEP_MPS, StateEstimate
+from observer.model import zoh as _zoh
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ from controller.design import Design
 from controller.scenarios import SCENARIOS
 from flightnode.harness import RunOptions, fly_inprocess
 from aircraft.propulsion import omega_for_voltage, simplified_thrust_n
-from observer.luenberger import dc_sensitivity
+from observer.model import dc_sensitivity
 
 ACCEL_BIASES_MPS2 = (0.0, 0.025, 0.05, 0.075, 0.1)
 THRUST_ERRORS = (-0.05, 0.05)

@@ -8,7 +8,7 @@ import pytest
 from controller.design import (
     DesignError, DesignOptions, build_design, paper_pole_rule, steady_state_gain,
 )
-from observer.luenberger import dc_sensitivity
+from observer.model import dc_sensitivity
 
 
 @pytest.fixture(scope="module", params=["poles", "lqr"])
