@@ -23,6 +23,7 @@ climb slope, and the clip is reported in the command.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -43,9 +44,9 @@ class Reference:
     gamma_rad: float
 
 
-@dataclass(frozen=True)
-class Command:
-    """Actuator commands for one control period, and what the law did to get them."""
+class Command(NamedTuple):
+    """Actuator commands for one control period, and what the law did to get them (a named
+    tuple: one is made per control period)."""
 
     delta_left_rad: float
     delta_right_rad: float

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -22,9 +23,10 @@ from observer.model import (
 GRID_STEP_MPS = 0.05   # airspeed resolution of the run-time schedule
 
 
-@dataclass(frozen=True)
-class StateEstimate:
-    """The observer's output, absolute values, SI, body axes (velocities air-relative)."""
+class StateEstimate(NamedTuple):
+    """The observer's output, absolute values, SI, body axes (velocities air-relative).
+
+    A named tuple: one is made per IMU sample."""
 
     u_mps: float
     v_mps: float
