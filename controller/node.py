@@ -47,6 +47,7 @@ from link.hil import (
 )
 from link import record
 from link.stop import Stop, raise_stop_on_signals, restore_signals
+from link.codec import pack_hil_actuator_controls
 from link.mav import FrameParser, new_mavlink, pack_message
 from link.tlog import TlogWriter
 from link.transport import (
@@ -299,8 +300,7 @@ class FlightNode:
             c[1] = min(max(cmd.delta_right_rad / emax, -1.0), 1.0)
             c[2] = min(max(cmd.voltage_v / self.battery_voltage_v, 0.0), 1.0)
             self.last_voltage_v = cmd.voltage_v
-        msg = self.mav.hil_actuator_controls_encode(t_usec, c, mode, HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP)
-        return pack_message(self.mav, msg)
+        return pack_hil_actuator_controls(self.mav, t_usec, c, mode, HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP)
 
     def _record_pending(self) -> None:
         """The record row of the tick just answered; then the shadow observer's update with the

@@ -5,6 +5,7 @@ HEARTBEAT then HIL_ACTUATOR_CONTROLS from the node, in lockstep over TCP; the no
 ground-station link over UDP.  Depends on pymavlink and the standard library only.
 
 * :mod:`link.mav` - MAVLink objects and the hardened receive parser (:class:`FrameParser`)
+* :mod:`link.codec` - hand-written pack/decode of the two lockstep messages (pymavlink's bytes)
 * :mod:`link.hil` - the HIL messages as frozen SI-unit dataclasses, pack/decode/validate
 * :mod:`link.transport` - bounded-wait TCP (lockstep) and UDP (GCS) sockets
 * :mod:`link.tlog` - .tlog telemetry log writer

@@ -25,6 +25,7 @@ from typing import Sequence
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from . import codec
 from .mav import MAVLink, MAVLinkMessage, pack_message
 
 Vec3 = tuple[float, float, float]
@@ -166,7 +167,8 @@ def pack_hil_sensor(mav: MAVLink, sample: ImuSample) -> bytes:
     ax, ay, az = sample.accel_mps2
     gx, gy, gz = sample.gyro_radps
     mx, my, mz = sample.mag_gauss if sample.mag_gauss is not None else (0.0, 0.0, 0.0)
-    msg = mav.hil_sensor_encode(
+    return codec.pack_hil_sensor(
+        mav,
         sample.time_usec,
         ax, ay, az,
         gx, gy, gz,
@@ -178,7 +180,6 @@ def pack_hil_sensor(mav: MAVLink, sample: ImuSample) -> bytes:
         sample.fields_updated,
         sample.sensor_id,
     )  # fmt: skip
-    return pack_message(mav, msg)
 
 
 def decode_hil_sensor(msg: MAVLinkMessage) -> ImuSample:
@@ -257,8 +258,7 @@ class ActuatorCommand:
 
 def pack_actuator_controls(mav: MAVLink, cmd: ActuatorCommand) -> bytes:
     """HIL_ACTUATOR_CONTROLS (#93) frame."""
-    msg = mav.hil_actuator_controls_encode(cmd.time_usec, cmd.controls, cmd.mode, cmd.flags)
-    return pack_message(mav, msg)
+    return codec.pack_hil_actuator_controls(mav, cmd.time_usec, cmd.controls, cmd.mode, cmd.flags)
 
 
 def validate_actuator_controls(

@@ -35,6 +35,8 @@ from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from .codec import decode_frame
+
 log = logging.getLogger(__name__)
 
 MAVLink = mavlink2.MAVLink
@@ -133,6 +135,10 @@ class FrameParser:
     Use one parser per stream (TCP connection, UDP socket): it holds the tail of an
     incomplete frame between feeds.
 
+    Clean HIL_SENSOR and HIL_ACTUATOR_CONTROLS frames at the head of a feed are decoded by
+    :mod:`link.codec` into the same pymavlink message objects; every other byte goes through
+    pymavlink, so the rejection rules below are unchanged.
+
     Rescanning after a false frame start costs ~5 us per start, so a flood of 0xFD bytes
     would cost ~300 ms per 64 kB where pymavlink's skip costs 1 ms.  Rescans are therefore
     rate-limited (token bucket, ``max_rescans_per_s``, far above any honest corruption);
@@ -181,6 +187,24 @@ class FrameParser:
         mav = self._mav
         good: list[MAVLinkMessage] = []
         expected = self.expected_sysid
+        if len(mav.buf) == mav.buf_index:
+            # Nothing pending: the lockstep frames at the head of the data are decoded by
+            # link.codec (7x faster); from the first frame it does not take on, pymavlink parses.
+            start, end = 0, len(data)
+            while start < end:
+                msg = decode_frame(data, start, end)
+                if msg is None:
+                    break
+                start += len(msg._msgbuf)
+                if expected is None or msg._header.srcSystem == expected:
+                    self._good += 1
+                    good.append(msg)
+                else:
+                    self._reject("wrong_sysid", msg)
+            if start == end:
+                return good
+            if start:
+                data = data[start:]
         try:
             msg = mav.parse_char(data)
             while msg is not None:

@@ -50,13 +50,16 @@ from link.hil import (
 )
 from link import record
 from link.stop import Stop, raise_stop_on_signals, restore_signals
-from link.mav import FrameParser, new_mavlink, pack_message
+from link.codec import pack_hil_sensor
+from link.mav import FrameParser, new_mavlink
 from link.transport import (
     Endpoint, HilConnection, HilServer, LinkTimeout, PeerClosed, parse_endpoint, wait_messages,
 )
 from sitl.sensors import ImuModel, ImuSpec
 
 log = logging.getLogger(__name__)
+
+IMU_ONLY = UPDATED_ACCEL | UPDATED_GYRO   # fields_updated of a tick without baro or mag
 
 EXIT_OK = 0
 EXIT_PLANT_ERROR = 1
@@ -460,50 +463,42 @@ class PlantProcess:
             log.exception("plant: physics step under failsafe failed")
 
     # --- one tick's outgoing frames
-    def _sensor_frames(self) -> tuple[bytes, bytes, TruthSample | None]:
-        """(HIL_SENSOR frame, HIL_GPS/HIL_STATE_QUATERNION frames due this tick, truth if read)."""
-        w = self.world
-        mav = self.mav
-        t_usec = w.time_usec
-        accel, gyro = w.imu_sample()
-        flags = UPDATED_ACCEL | UPDATED_GYRO
-        mag = (0.0, 0.0, 0.0)
-        pressure = pressure_alt = temperature = 0.0
-        truth = None
-        extra = b""
-        if w.is_slow_tick():
-            truth = w.plant.truth()
-            if w.baro_due():
-                pressure, pressure_alt, temperature = w.baro(truth)
-                flags |= UPDATED_ABS_PRESSURE | UPDATED_PRESSURE_ALT | UPDATED_TEMPERATURE
-            if w.mag_due():
-                mag = w.mag(truth)
-                flags |= UPDATED_MAG
-        msg = mav.hil_sensor_encode(
-            t_usec, accel[0], accel[1], accel[2], gyro[0], gyro[1], gyro[2], mag[0], mag[1], mag[2],
-            pressure, 0.0, pressure_alt, temperature, flags, 0)
-        imu_frame = pack_message(mav, msg)
-        if truth is not None:
-            if w.gps_due():
-                extra += pack_hil_gps(mav, w.gps(truth))
-            if w.truth_due():
-                extra += pack_hil_state_quaternion(
-                    mav, t_usec, truth.quaternion, (truth.p_radps, truth.q_radps, truth.r_radps),
-                    truth.lat_deg, truth.lon_deg, HOME_ALT_M + truth.altitude_m,
-                    (truth.v_north_mps, truth.v_east_mps, truth.v_down_mps),
-                    truth.airspeed_mps, truth.airspeed_mps, truth.specific_force_mps2)
-        return imu_frame, extra, truth
-
     def _send_tick(self) -> TruthSample:
         """Send this tick's frames: HIL_SENSOR first (the node answers it at once), then GPS
-        and truth (the node parses them while the physics runs); the truth at this tick."""
-        conn, w = self.conn, self.world
-        imu_frame, extra, truth = self._sensor_frames()
-        conn.send(imu_frame)
+        and truth, packed and sent while the node computes; the truth at this tick."""
+        w, conn, mav = self.world, self.conn, self.mav
+        t_usec = w.time_usec
+        accel, gyro = w.imu_sample()
+        if not w.is_slow_tick():
+            conn.send(pack_hil_sensor(mav, t_usec, accel[0], accel[1], accel[2], gyro[0], gyro[1],
+                                      gyro[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, IMU_ONLY, 0))
+            truth = w.plant.truth()  # for the record, while the node computes
+            w.draw_imu_error()
+            return truth
+        truth = w.plant.truth()
+        flags = IMU_ONLY
+        mag = (0.0, 0.0, 0.0)
+        pressure = pressure_alt = temperature = 0.0
+        if w.baro_due():
+            pressure, pressure_alt, temperature = w.baro(truth)
+            flags |= UPDATED_ABS_PRESSURE | UPDATED_PRESSURE_ALT | UPDATED_TEMPERATURE
+        if w.mag_due():
+            mag = w.mag(truth)
+            flags |= UPDATED_MAG
+        conn.send(pack_hil_sensor(mav, t_usec, accel[0], accel[1], accel[2], gyro[0], gyro[1], gyro[2],
+                                  mag[0], mag[1], mag[2], pressure, 0.0, pressure_alt, temperature,
+                                  flags, 0))
+        extra = b""
+        if w.gps_due():
+            extra += pack_hil_gps(mav, w.gps(truth))
+        if w.truth_due():
+            extra += pack_hil_state_quaternion(
+                mav, t_usec, truth.quaternion, (truth.p_radps, truth.q_radps, truth.r_radps),
+                truth.lat_deg, truth.lon_deg, HOME_ALT_M + truth.altitude_m,
+                (truth.v_north_mps, truth.v_east_mps, truth.v_down_mps),
+                truth.airspeed_mps, truth.airspeed_mps, truth.specific_force_mps2)
         if extra:
             conn.send(extra)
-        if truth is None:
-            truth = w.plant.truth()  # for the record, while the node computes
         w.draw_imu_error()
         return truth
 
@@ -543,6 +538,7 @@ class PlantProcess:
         while w.tick < end_tick:
             tick_usec = w.time_usec
             truth = self._send_tick()
+            row = _truth_row(truth)  # built while the node computes
             deadline = time.monotonic() + timeout_s
             answered = False
             while not answered:
@@ -563,8 +559,8 @@ class PlantProcess:
                             answered = True
             act = self.last_good if self.last_good is not None else FAILSAFE
             w.apply(act)
-            rows.append(_truth_row(truth) + (act.delta_left_rad, act.delta_right_rad, act.voltage_v,
-                                             float(self.last_good is not None)))
+            rows.append(row + (act.delta_left_rad, act.delta_right_rad, act.voltage_v,
+                               float(self.last_good is not None)))
             w.advance()
             if status_due is not None:
                 status_due = self._maybe_status(status_due, truth, 0.0)

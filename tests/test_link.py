@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink2
 
-from link import hil, mav
+from link import codec, hil, mav
 from link.hil import (
     ActuatorCommand,
     GpsFix,
@@ -259,6 +259,88 @@ def test_heartbeat_pack():
     msg = one(rx, pack_heartbeat(tx, mavlink2.MAV_TYPE_FIXED_WING, mavlink2.MAV_AUTOPILOT_GENERIC, 128, 0, 3))
     assert msg.get_type() == "HEARTBEAT"
     assert (msg.type, msg.autopilot, msg.base_mode, msg.system_status, msg.mavlink_version) == (1, 0, 128, 3, 3)
+
+
+# ---------------------------------------------------- link.codec: the hand-written hot path
+
+_F32 = st.one_of(st.floats(width=32), st.just(0.0))  # any float32, NaN and +-inf included
+
+
+def _same_message(got, ref) -> bool:
+    """Same class, fields, header, frame, payload and CRC (repr: NaN equals NaN)."""
+    a, b = dict(vars(got)), dict(vars(ref))
+    return type(got) is type(ref) and vars(a.pop("_header")) == vars(b.pop("_header")) and repr(a) == repr(b)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(0, 2**64 - 1), st.lists(_F32, min_size=13, max_size=13), st.integers(0, 2**32 - 1),
+       st.integers(0, 255), st.integers(0, 255), st.integers(0, 255), st.integers(0, 255))
+def test_codec_hil_sensor_is_pymavlinks_frame_and_message(t_usec, values, flags, sensor_id, seq, sysid, compid):
+    ref_tx, tx = new_mavlink(sysid, compid), new_mavlink(sysid, compid)
+    ref_tx.seq = tx.seq = seq
+    ref = mav.pack_message(ref_tx, ref_tx.hil_sensor_encode(t_usec, *values, flags, sensor_id))
+    frame = codec.pack_hil_sensor(tx, t_usec, *values, flags, sensor_id)
+    assert frame == ref
+    assert (tx.seq, tx.total_packets_sent, tx.total_bytes_sent) == (
+        ref_tx.seq, ref_tx.total_packets_sent, ref_tx.total_bytes_sent)
+    for data in (frame, bytearray(frame), memoryview(bytearray(b"xy" + frame + b"z"))[2:]):
+        assert _same_message(codec.decode_frame(data, 0, len(frame)), new_mavlink(0, 0).parse_buffer(ref)[0])
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(0, 2**64 - 1), st.lists(_F32, min_size=16, max_size=16), st.integers(0, 255),
+       st.integers(0, 2**64 - 1), st.integers(0, 255))
+def test_codec_actuator_controls_is_pymavlinks_frame_and_message(t_usec, controls, mode, flags, seq):
+    ref_tx, tx = new_mavlink(1, 1), new_mavlink(1, 1)
+    ref_tx.seq = tx.seq = seq
+    ref = mav.pack_message(ref_tx, ref_tx.hil_actuator_controls_encode(t_usec, controls, mode, flags))
+    frame = codec.pack_hil_actuator_controls(tx, t_usec, controls, mode, flags)
+    assert frame == ref
+    assert _same_message(codec.decode_frame(frame, 0, len(frame)), new_mavlink(0, 0).parse_buffer(ref)[0])
+
+
+def test_codec_truncated_payloads_match_pymavlink():
+    # MAVLink 2 strips trailing zero bytes: disarmed all-zero commands shrink to 16 bytes, a
+    # HIL_SENSOR with sensor id 0 always loses its last byte
+    tx = new_mavlink(1, 1)
+    zero = codec.pack_hil_actuator_controls(tx, 7, [0.0] * 16, 0, 0)
+    assert zero[1] == 1  # only the first byte of time_usec survives
+    assert len(codec.pack_hil_actuator_controls(tx, 0, [0.0] * 16, 0, 0)) == 13  # payload kept >= 1
+    for frame in (zero, codec.pack_hil_sensor(tx, 1, *([0.0] * 13), 0b111111, 0)):
+        assert _same_message(codec.decode_frame(frame, 0, len(frame)), new_mavlink(0, 0).parse_buffer(frame)[0])
+
+
+def test_codec_leaves_every_doubtful_frame_to_pymavlink():
+    tx = new_mavlink(1, 1)
+    frame = codec.pack_hil_sensor(tx, 5, *([1.0] * 13), 0b111111, 0)
+    bad_crc = bytearray(frame)
+    bad_crc[-1] ^= 1
+    signed = bytearray(frame)
+    signed[2] = mavlink2.MAVLINK_IFLAG_SIGNED
+    too_long = craft_v2_frame(mavlink2.MAVLINK_MSG_ID_HIL_SENSOR, bytes(70), crc_extra=108)
+    other = pack_heartbeat(tx, 1, 0, 0, 0, 3)
+    v1 = b"\xfe" + frame[1:]
+    for data in (bad_crc, signed, too_long, other, v1, frame[:-1], frame[:11]):
+        assert codec.decode_frame(data, 0, len(data)) is None
+    assert codec.decode_frame(b"\x00" + frame, 1, len(frame) + 1) is not None
+    with pytest.raises(ValueError, match="unsigned"):
+        signing = new_mavlink(1, 1)
+        signing.signing.sign_outgoing = True
+        codec.pack_hil_actuator_controls(signing, 0, [0.0] * 16, 0, 0)
+
+
+def test_parser_fast_path_keeps_the_rejection_rules():
+    tx = new_mavlink(1, 1)
+    good = [codec.pack_hil_actuator_controls(tx, t, [0.5] * 16, 129, 1) for t in range(3)]
+    bad_crc = bytearray(good[1])
+    bad_crc[12] ^= 0x10
+    wrong = codec.pack_hil_actuator_controls(new_mavlink(9, 1), 9, [0.5] * 16, 129, 1)
+    rx = FrameParser(expected_sysid=1)
+    got = rx.feed(good[0] + wrong + bytes(bad_crc) + good[2] + good[1][:7])
+    assert [m.time_usec for m in got] == [0, 2]
+    s = rx.stats
+    assert (s.good, s.wrong_sysid, s.bad_crc, rx.pending_bytes) == (2, 1, 1, 7)
+    assert [m.time_usec for m in rx.feed(good[1][7:])] == [1] and rx.pending_bytes == 0
 
 
 # ---------------------------------------------------------------------- FrameParser rejects

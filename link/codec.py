@@ -1,0 +1,120 @@
+"""Hand-written MAVLink 2 codec of the two lockstep messages, HIL_SENSOR and HIL_ACTUATOR_CONTROLS.
+
+Every IMU tick crosses the HIL link twice, and pymavlink's generic code is most of the cost of
+a crossing (measured on this machine: pack 4 us, ``parse_buffer`` 7 us per frame).  This module
+packs and decodes those two messages with one precompiled ``struct`` each and a C CRC
+(fastcrc, pymavlink's own CRC back end), and produces exactly what pymavlink does:
+
+* :func:`pack_hil_sensor` / :func:`pack_hil_actuator_controls` return the frame pymavlink's
+  ``pack`` returns byte for byte (MAVLink 2, unsigned, trailing zero bytes of the payload
+  stripped, CRC with the message's CRC_EXTRA) and do :func:`link.mav.pack_message`'s
+  sequence bookkeeping;
+* :func:`decode_frame` turns a frame of either message into the pymavlink message object that
+  ``MAVLink.decode`` would build (same class, fields, header, ``get_msgbuf``).
+
+It only takes the frames it can decode with certainty; anything else (another message id,
+signing or unknown incompat flags, a length beyond the message, a bad CRC) is left to
+pymavlink's parser, whose rejection rules thus stay the only ones (see ``FrameParser``).
+"""
+
+from __future__ import annotations
+
+import struct
+
+import fastcrc
+from pymavlink.dialects.v20 import common as mavlink2
+
+
+_crc16 = fastcrc.crc16.mcrf4xx   # CRC-16/MCRF4XX, the X.25 CRC of MAVLink: (data, init) -> crc
+
+MAVLink = mavlink2.MAVLink
+MAVLinkMessage = mavlink2.MAVLink_message
+
+MARKER_V2 = mavlink2.PROTOCOL_MARKER_V2
+HEADER_BYTES = mavlink2.HEADER_LEN_V2       # 10: marker, len, incompat, compat, seq, sys, comp, id x3
+#: header after the marker (the part the CRC covers): len, incompat, compat, seq, sys, comp, id
+_HEADER_TAIL = struct.Struct("<BBBBBBHB")
+_CRC = struct.Struct("<H")
+_MARKER = bytes((MARKER_V2,))
+
+_SENSOR = mavlink2.MAVLink_hil_sensor_message
+_ACTUATORS = mavlink2.MAVLink_hil_actuator_controls_message
+_SENSOR_EXTRA = bytes((_SENSOR.crc_extra,))
+_ACTUATORS_EXTRA = bytes((_ACTUATORS.crc_extra,))
+
+
+def _frame(mav: MAVLink, msg_id: int, payload: bytes, crc_extra: bytes) -> bytes:
+    """pymavlink's MAVLink 2 framing (``MAVLink_message._pack``) of a full-length payload."""
+    # MAVLink 2 truncates trailing zero bytes (keeping at least one)
+    payload = payload.rstrip(b"\0") or b"\0"
+    tail = _HEADER_TAIL.pack(len(payload), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent,
+                             msg_id & 0xFFFF, msg_id >> 16) + payload
+    frame = _MARKER + tail + _CRC.pack(_crc16(tail + crc_extra, 0xFFFF))
+    # link.mav.pack_message's bookkeeping
+    mav.seq = (mav.seq + 1) & 0xFF
+    mav.total_packets_sent += 1
+    mav.total_bytes_sent += len(frame)
+    return frame
+
+
+def pack_hil_sensor(mav: MAVLink, time_usec: int, xacc: float, yacc: float, zacc: float,
+                    xgyro: float, ygyro: float, zgyro: float, xmag: float, ymag: float, zmag: float,
+                    abs_pressure: float, diff_pressure: float, pressure_alt: float, temperature: float,
+                    fields_updated: int, sensor_id: int = 0) -> bytes:
+    """HIL_SENSOR (#107) frame: the arguments of ``MAVLink.hil_sensor_encode``, in its order."""
+    if mav.signing.sign_outgoing:
+        raise ValueError("link.codec packs unsigned frames only (the HIL link does not sign)")
+    payload = _SENSOR.unpacker.pack(time_usec, xacc, yacc, zacc, xgyro, ygyro, zgyro, xmag, ymag,
+                                    zmag, abs_pressure, diff_pressure, pressure_alt, temperature,
+                                    fields_updated, sensor_id)
+    return _frame(mav, _SENSOR.id, payload, _SENSOR_EXTRA)
+
+
+def pack_hil_actuator_controls(mav: MAVLink, time_usec: int, controls, mode: int, flags: int) -> bytes:
+    """HIL_ACTUATOR_CONTROLS (#93) frame: ``controls`` has exactly 16 channels."""
+    if mav.signing.sign_outgoing:
+        raise ValueError("link.codec packs unsigned frames only (the HIL link does not sign)")
+    payload = _ACTUATORS.unpacker.pack(time_usec, flags, *controls, mode)
+    return _frame(mav, _ACTUATORS.id, payload, _ACTUATORS_EXTRA)
+
+
+#: message id -> (class, CRC_EXTRA byte, full payload size)
+_DECODABLE = {cls.id: (cls, bytes((cls.crc_extra,)), cls.unpacker.size) for cls in (_SENSOR, _ACTUATORS)}
+_PADDING = bytes(max(size for _, _, size in _DECODABLE.values()))
+
+
+def decode_frame(data, start: int, end: int) -> MAVLinkMessage | None:
+    """The message in the frame at ``data[start:]`` if it is a complete, unsigned, CRC-valid
+    HIL_SENSOR or HIL_ACTUATOR_CONTROLS frame; None otherwise (the caller's general parser
+    decides what it is).  ``end`` bounds the valid bytes of ``data``.
+    """
+    if end - start < HEADER_BYTES + 2 or data[start] != MARKER_V2 or data[start + 2] != 0:
+        return None  # not a v2 frame start, too short, or signed / unknown incompat flags
+    n = data[start + 1]
+    stop = start + HEADER_BYTES + n
+    if stop + 2 > end:
+        return None  # incomplete
+    msg_id = data[start + 7] | (data[start + 8] << 8) | (data[start + 9] << 16)
+    spec = _DECODABLE.get(msg_id)
+    if spec is None:
+        return None
+    cls, crc_extra, size = spec
+    if n > size:
+        return None
+    crc = data[stop] | (data[stop + 1] << 8)
+    if _crc16(crc_extra, _crc16(data[start + 1:stop], 0xFFFF)) != crc:
+        return None
+    frame = bytearray(data[start:stop + 2])
+    if n == size:
+        values = cls.unpacker.unpack_from(frame, HEADER_BYTES)
+    else:  # MAVLink 2 zero-fills a truncated payload
+        values = cls.unpacker.unpack(frame[HEADER_BYTES:-2] + _PADDING[:size - n])
+    if cls is _ACTUATORS:
+        m = cls(values[0], list(values[2:18]), values[18], values[1])
+    else:
+        m = cls(*values)
+    m._msgbuf = frame
+    m._payload = frame[6:-2]  # sic: pymavlink's decode slices the payload from byte 6
+    m._crc = crc
+    m._header = mavlink2.MAVLink_header(msg_id, 0, frame[3], n, frame[4], frame[5], frame[6])
+    return m
