@@ -4,7 +4,9 @@ Two propeller models live here:
 
 * :class:`PropellerTable` -- the plant's propeller: APC's published PER3 table, made
   non-dimensional (CT, CQ as functions of advance ratio J and rpm) and interpolated
-  bilinearly. Its :meth:`PropellerTable.thrust_torque` is the simulator's hot path.
+  bilinearly. With :func:`step_rotor` it is the reference of the plant's rotor, which JSBSim
+  integrates (the airframe's ``rotor.xml``, generated from this table by ``scripts/rotor_xml.py``
+  and tested against it); trim and the observer design use it directly.
 * :class:`SimplifiedPropeller` -- the paper's eq. 7-8, used by the control law and the
   observer, with the trim inversions of section 3.3 (eq. 22) and a least-squares fit of its
   constants to the table (:func:`fit_simplified`).
@@ -254,7 +256,7 @@ class PropellerTable:
     def thrust_torque(
         self, omega_radps: float, airspeed_axial_mps: float, rho_kgpm3: float
     ) -> tuple[float, float]:
-        """(thrust_n, torque_nm) at rotor speed omega and axial airspeed U. Hot path.
+        """(thrust_n, torque_nm) at rotor speed omega and axial airspeed U.
 
         Plain-float bilinear interpolation in (rpm, J) on the uniform grid; edge rules in
         the class docstring.
@@ -389,7 +391,8 @@ def step_rotor(
     """One physics step of J_rotor omega_dot = Q_motor - Q_prop (eq. 10-11 with the table).
 
     Returns (new omega_radps, thrust_n, torque_nm), thrust and torque evaluated at the new
-    omega (the values to apply to the airframe over the next step). Hot path.
+    omega (the values to apply to the airframe over the next step). The plant's JSBSim rotor
+    (``rotor.xml``) performs the same operations each physics step.
 
     Method: semi-implicit Euler, implicit in the motor's linear electrical damping
     b_e = 1/(Kv^2 R) and explicit in the propeller torque. b_e is the larger damping

@@ -115,8 +115,7 @@ def fly_inprocess(design: Design, scenario: Scenario, options: RunOptions = RunO
                    sh.u_mps, sh.phi_rad, sh.theta_rad, sh.w_mps, est.gamma_rad,
                    *accel, *gyro)
         plant.command(cmd.delta_left_rad, cmd.delta_right_rad, cmd.voltage_v)
-        for _ in range(steps):
-            plant.step()
+        plant.advance(steps)
         if not math.isfinite(truth.airspeed_mps):
             rows = rows[:k + 1]
             log.warning("the simulation became non-finite at t = %.2f s", t)

@@ -283,9 +283,7 @@ class SimWorld:
 
     def advance(self) -> None:
         """Run the physics steps of one tick under the applied command."""
-        step = self.plant.step
-        for _ in range(self.steps_per_tick):
-            step()
+        self.plant.advance(self.steps_per_tick)
         self.tick += 1
 
 

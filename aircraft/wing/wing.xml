@@ -13,9 +13,11 @@
   aileron command dA follows paper 000 eq. 5-6 (left = dE - dA, right = dE + dA), so a
   positive dA lowers the right trailing edge and rolls the wing to the left.
 
-  Propulsion: no JSBSim engine. The motor and the APC 8x6E propeller are integrated in Python
-  (aircraft/propulsion.py, from the APC table apc_8x6e_per3.csv beside this file) at the physics
-  rate; their thrust and reaction torque enter through <external_reactions> below.
+  Propulsion: no JSBSim engine. The motor and the APC 8x6E propeller (DC motor with the rotor
+  speed as a state, APC table apc_8x6e_per3.csv beside this file) are the system rotor.xml,
+  generated from the table by scripts/rotor_xml.py, integrated by JSBSim at the physics rate;
+  their thrust and reaction torque enter through <external_reactions> below. The Python model
+  of aircraft/propulsion.py is its reference (tests/test_rotor_xml.py).
 -->
 <fdm_config name="wing" version="2.0" release="ALPHA"
             xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance"
@@ -75,10 +77,10 @@
     <property value="0.2032"> propulsion/propeller-diameter-m </property>
     <!-- Battery: 3S lithium-polymer, 3 x 3.7 V nominal. -->
     <property value="11.1"> propulsion/battery-voltage-v </property>
-    <!-- Inputs set from Python each physics step (SI), converted at the boundary below. -->
-    <property value="0.0"> propulsion/thrust-n </property>
-    <property value="0.0"> propulsion/torque-nm </property>
   </system>
+
+  <!-- The rotor: motor and propeller, output propulsion/thrust-n and propulsion/torque-nm (SI). -->
+  <system file="rotor"/>
 
   <!-- Elevon mixing, paper 000 eq. 5-6, with JSBSim's trim inputs summed in (do_trim moves only
        fcs/pitch-trim-cmd-norm and fcs/roll-trim-cmd-norm, scaled here to full travel). -->
