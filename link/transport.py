@@ -126,22 +126,26 @@ class HilConnection:
         return self._read_messages(parser, timeout_s, time.monotonic(), timeout_s, "a MAVLink message")
 
     def poll(self, parser: FrameParser) -> list[MAVLinkMessage]:
-        """Whatever good messages are queued or already received; never blocks."""
-        out = self._drain_queue() if self._queue else []
+        """Queued messages, else those of the first read that completes one; never blocks.
+
+        It returns as soon as it has messages, rather than reading until the socket is empty:
+        in lockstep that last, failing read would delay every answer (~1 us)."""
+        if self._queue:
+            return self._drain_queue()
         sock = self._live_socket()
         self._set_timeout(0.0)
         while True:
             try:
                 n = sock.recv_into(self._buf)
             except (BlockingIOError, socket.timeout):
-                return out
+                return []
             except (ConnectionResetError, ConnectionAbortedError) as exc:
                 raise PeerClosed(f"peer {self.peer} reset the HIL link ({exc})") from exc
             if n == 0:
-                if out:
-                    return out  # hand over what arrived before the close; the next call raises
                 raise PeerClosed(f"peer {self.peer} closed the HIL link")
-            out.extend(parser.feed(self._view[:n]))
+            out = parser.feed(self._view[:n])
+            if out:
+                return out
 
     def wait_for(
         self,
