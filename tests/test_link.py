@@ -630,6 +630,23 @@ def test_peer_close_raises_peer_closed(tcp_pair):
         node.send(frame)  # closed here
 
 
+def test_poll_hands_over_every_message_then_the_close(tcp_pair):
+    plant, node = tcp_pair
+    tx, rx = new_mavlink(1, 1), FrameParser()
+    assert plant.poll(rx) == []
+    second = sensor_frame(tx, 2)
+    node.send(sensor_frame(tx, 1) + second[:20])  # one frame and a half
+    time.sleep(0.05)
+    node.send(second[20:])
+    node.close()
+    time.sleep(0.05)
+    got = []
+    with pytest.raises(PeerClosed):
+        for _ in range(10):
+            got += plant.poll(rx)
+    assert [m.time_usec for m in got] == [1, 2]
+
+
 def test_thousand_hil_sensor_frames_arrive_in_order(tcp_pair):
     plant, node = tcp_pair
     tx = new_mavlink(1, 1)
