@@ -155,9 +155,6 @@ def _truth_row(t: TruthSample) -> tuple:
             t.delta_right_rad, t.voltage_v, t.omega_radps, t.thrust_n)
 
 
-_ZERO3 = np.zeros(3)
-
-
 def _every(rate_hz: float, imu_rate_hz: float) -> int:
     """Ticks between two samples of a sensor at ``rate_hz`` (at least 1)."""
     return max(1, int(round(imu_rate_hz / rate_hz)))
@@ -218,13 +215,9 @@ class SimWorld:
                 (gyro[0] + eg[0], gyro[1] + eg[1], gyro[2] + eg[2]))
 
     def draw_imu_error(self) -> tuple[list[float], list[float]]:
-        """Draw the next IMU error (bias + noise, independent of the state) ahead of time.
-
-        ``ImuModel.sample(0, 0)`` is exactly its error; drawing it while waiting for the node
-        takes it off the lockstep critical path.
-        """
-        ea, eg = self.imu.sample(_ZERO3, _ZERO3)
-        self._imu_error = (ea.tolist(), eg.tolist())
+        """Draw the next IMU error (bias + noise, independent of the state) ahead of time:
+        drawn while waiting for the node, it is off the lockstep critical path."""
+        self._imu_error = self.imu.error()
         return self._imu_error
 
     def baro_due(self) -> bool:

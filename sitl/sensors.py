@@ -60,12 +60,17 @@ class ImuModel:
         self._accel_bias_block, self._gyro_bias_block = accel_bias, gyro_bias
         self._k = 0
 
-    def sample(self, accel_true_mps2, gyro_true_radps) -> tuple[np.ndarray, np.ndarray]:
+    def error(self) -> tuple[list[float], list[float]]:
+        """The next sample's error (bias + noise) on (accel, gyro): what ``sample`` adds."""
         if self._k == _BLOCK:
             self.accel_bias, self.gyro_bias = self._accel_bias_block[-1], self._gyro_bias_block[-1]
             self._refill()
-        ea, eg = self._accel_err[self._k], self._gyro_err[self._k]
-        self._k += 1
+        k = self._k
+        self._k = k + 1
+        return self._accel_err[k], self._gyro_err[k]
+
+    def sample(self, accel_true_mps2, gyro_true_radps) -> tuple[np.ndarray, np.ndarray]:
+        ea, eg = self.error()
         a, g = accel_true_mps2, gyro_true_radps
         return (np.array((a[0] + ea[0], a[1] + ea[1], a[2] + ea[2])),
                 np.array((g[0] + eg[0], g[1] + eg[1], g[2] + eg[2])))
