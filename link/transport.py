@@ -109,8 +109,19 @@ class HilConnection:
         """Send whole frames.  A dead peer raises PeerClosed (the kernel may accept one more
         write after the peer died; the next one fails), a stuck one LinkTimeout."""
         sock = self._live_socket()
-        self._set_timeout(self._send_timeout_s)
         try:
+            if self._timeout == 0.0:
+                # Polling left the socket non-blocking: try the send as it is, which spares
+                # two settimeout calls and the readiness poll CPython makes before a timed
+                # send (~1 us per frame); the bounded wait is only for a full send buffer.
+                try:
+                    sent = sock.send(data)
+                except BlockingIOError:
+                    sent = 0
+                if sent == len(data):
+                    return
+                data = data[sent:]
+            self._set_timeout(self._send_timeout_s)
             sock.sendall(data)
         except socket.timeout as exc:
             raise LinkTimeout(f"peer {self.peer} to take {len(data)} bytes", self._send_timeout_s) from exc

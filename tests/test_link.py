@@ -38,6 +38,7 @@ from link.hil import (
 from link.mav import MAX_FRAME_BYTES, FrameParser, new_mavlink, unknown_frame_crc_plausible
 from link.tlog import TlogWriter
 from link.transport import (
+    HilConnection,
     HilServer,
     LinkTimeout,
     PeerClosed,
@@ -645,6 +646,35 @@ def test_poll_hands_over_every_message_then_the_close(tcp_pair):
         for _ in range(10):
             got += plant.poll(rx)
     assert [m.time_usec for m in got] == [1, 2]
+
+
+def test_send_after_poll_is_whole_or_bounded():
+    # after a poll the socket is non-blocking: a send larger than the buffers must still go out
+    # whole while the peer reads, and time out (not return short) while it does not
+    listener = socket.create_server(("127.0.0.1", 0))
+    raw = socket.create_connection(listener.getsockname())
+    plant = HilConnection(listener.accept()[0], send_timeout_s=0.3)
+    listener.close()
+    big = bytes(range(256)) * 40_000  # 10 MB, beyond any socket buffer
+    got = bytearray()
+
+    def read_all() -> None:
+        while len(got) < len(big):
+            got.extend(raw.recv(1 << 20))
+
+    try:
+        assert plant.poll(FrameParser()) == []
+        reader = threading.Thread(target=read_all)
+        reader.start()
+        plant.send(big)
+        reader.join(timeout=10)
+        assert bytes(got) == big
+        plant.poll(FrameParser())
+        with pytest.raises(LinkTimeout):
+            plant.send(big)  # nobody reads now
+    finally:
+        plant.close()
+        raw.close()
 
 
 def test_thousand_hil_sensor_frames_arrive_in_order(tcp_pair):
