@@ -51,8 +51,7 @@ from link.codec import pack_hil_actuator_controls
 from link.mav import FrameParser, new_mavlink, pack_message
 from link.tlog import TlogWriter
 from link.transport import (
-    LinkTimeout, PeerClosed, UdpEndpoint, connect_with_retry, parse_endpoint,
-    wait_messages,
+    LinkTimeout, PeerClosed, SpinWait, UdpEndpoint, connect_with_retry, parse_endpoint,
 )
 
 log = logging.getLogger(__name__)
@@ -228,9 +227,9 @@ class FlightNode:
         next_status = next_telemetry if self._status and opts.status_interval_s else math.inf
         respond = self._respond
         update = self.controller.update
-        spin_s = opts.spin_s
+        wait_messages = SpinWait(opts.spin_s)
         while True:
-            msgs = wait_messages(conn, parser, timeout_s, spin_s)
+            msgs = wait_messages(conn, parser, timeout_s)
             timeout_s = opts.timeout_s
             for m in msgs:
                 mid = m.get_msgId()

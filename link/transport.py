@@ -437,24 +437,50 @@ def _address_text(address: tuple) -> str:
     return f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
 
 
-def wait_messages(conn: HilConnection, parser: FrameParser, timeout_s: float, spin_s: float) -> list:
-    """Good messages: poll without blocking for up to ``spin_s``, then block up to ``timeout_s``.
+class SpinWait:
+    """Lockstep waits on one connection: poll for up to ``spin_s``, then block, and stop
+    spinning for a while when spins keep failing.
 
-    In lockstep the answer usually comes within a few hundred microseconds; a blocking wait
-    lets the (virtual) CPU idle and the wake-up costs more than the answer (measured on this
-    2-core VM: ~630 us per tick blocking, see scripts/bench.py).  Spinning keeps it awake.
+    In lockstep the answer usually comes within a hundred microseconds; a blocking wait lets
+    the (virtual) CPU idle and the wake-up costs more than the answer (measured on this 2-core
+    VM: ~630 us per tick blocking, see scripts/bench.py), so spinning keeps it awake.  But when
+    other processes want the cores too, a spinning waiter holds one while its peer waits for
+    it: measured with the other engineer's simulations running, a 2 ms spin made the lockstep
+    loop 1x real time where blocking waits gave 15-18x.  So a spin that expires (the peer was
+    not running) turns spinning off for the next ``backoff`` waits, a number that doubles at
+    each expired spin (up to ``max_backoff``) and halves at each answered one.
     """
-    if spin_s > 0.0:
-        clock = time.monotonic
-        end = clock() + min(spin_s, timeout_s)
-        poll = conn.poll
-        while True:
-            msgs = poll(parser)
-            if msgs:
-                return msgs
-            if clock() >= end:
-                break
-        timeout_s -= spin_s
-        if timeout_s <= 0.0:
-            raise LinkTimeout(f"a MAVLink message from {conn.peer}", spin_s)
-    return conn.recv_messages(parser, timeout_s)
+
+    def __init__(self, spin_s: float, min_backoff: int = 8, max_backoff: int = 1024) -> None:
+        self.spin_s = spin_s
+        self._min_backoff = min_backoff
+        self._max_backoff = max_backoff
+        self._backoff = min_backoff
+        self._blocking_left = 0
+        self.expired_spins = 0
+
+    def __call__(self, conn: HilConnection, parser: FrameParser, timeout_s: float) -> list[MAVLinkMessage]:
+        """Good messages: poll for up to ``spin_s`` (unless backing off), then block up to
+        ``timeout_s`` in all; LinkTimeout or PeerClosed."""
+        spin_s = self.spin_s
+        if spin_s > 0.0 and self._blocking_left == 0:
+            clock = time.monotonic
+            end = clock() + min(spin_s, timeout_s)
+            poll = conn.poll
+            while True:
+                msgs = poll(parser)
+                if msgs:
+                    if self._backoff > self._min_backoff:
+                        self._backoff //= 2
+                    return msgs
+                if clock() >= end:
+                    break
+            self.expired_spins += 1
+            self._blocking_left = self._backoff
+            self._backoff = min(2 * self._backoff, self._max_backoff)
+            timeout_s -= spin_s
+            if timeout_s <= 0.0:
+                raise LinkTimeout(f"a MAVLink message from {conn.peer}", spin_s)
+        elif self._blocking_left:
+            self._blocking_left -= 1
+        return conn.recv_messages(parser, timeout_s)

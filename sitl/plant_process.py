@@ -53,7 +53,7 @@ from link.stop import Stop, raise_stop_on_signals, restore_signals
 from link.codec import pack_hil_sensor
 from link.mav import FrameParser, new_mavlink
 from link.transport import (
-    Endpoint, HilConnection, HilServer, LinkTimeout, PeerClosed, parse_endpoint, wait_messages,
+    Endpoint, HilConnection, HilServer, LinkTimeout, PeerClosed, SpinWait, parse_endpoint,
 )
 from sitl.sensors import ImuModel, ImuSpec
 
@@ -296,7 +296,7 @@ class PlantOptions:
     record: str | None = None                # .npz or .csv of the truth, one row per tick
     node_system_id: int = NODE_SYSTEM_ID
     status_interval_s: float | None = None   # print machine-readable STATUS lines (session)
-    spin_s: float = 0.002                    # lockstep: poll this long before blocking (see wait_messages)
+    spin_s: float = 0.002                    # lockstep: poll this long before blocking (see SpinWait)
     on_listening: Callable[[str], None] | None = None
 
     def __post_init__(self) -> None:
@@ -522,7 +522,7 @@ class PlantProcess:
         w = self.world
         conn, parser = self.conn, self.parser
         timeout_s = self.options.timeout_s
-        spin_s = self.options.spin_s
+        wait_messages = SpinWait(self.options.spin_s)
         end_tick = self._end_tick()
         rows = self.rows
         status_due = self._status_clock()
@@ -538,7 +538,7 @@ class PlantProcess:
                     raise LinkTimeout(f"HIL_ACTUATOR_CONTROLS for time_usec {tick_usec} from {conn.peer}",
                                       timeout_s)
                 try:
-                    msgs = wait_messages(conn, parser, remaining, spin_s)
+                    msgs = wait_messages(conn, parser, remaining)
                 except LinkTimeout:
                     raise LinkTimeout(f"HIL_ACTUATOR_CONTROLS for time_usec {tick_usec} from {conn.peer}",
                                       timeout_s) from None

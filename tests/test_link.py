@@ -40,6 +40,7 @@ from link.tlog import TlogWriter
 from link.transport import (
     HilConnection,
     HilServer,
+    SpinWait,
     LinkTimeout,
     PeerClosed,
     UdpEndpoint,
@@ -675,6 +676,43 @@ def test_send_after_poll_is_whole_or_bounded():
     finally:
         plant.close()
         raw.close()
+
+
+class _FakeConn:
+    """poll() answers only when told to; recv_messages() always answers (a blocking wait)."""
+
+    peer = "fake"
+
+    def __init__(self) -> None:
+        self.answer_polls = False
+        self.polls = self.blocking = 0
+
+    def poll(self, parser):
+        self.polls += 1
+        return ["polled"] if self.answer_polls else []
+
+    def recv_messages(self, parser, timeout_s):
+        self.blocking += 1
+        return ["blocked"]
+
+
+def test_spin_wait_backs_off_while_spins_expire():
+    conn, wait = _FakeConn(), SpinWait(1e-4, min_backoff=2, max_backoff=8)
+    conn.answer_polls = True
+    assert wait(conn, None, 1.0) == ["polled"] and conn.blocking == 0
+    conn.answer_polls = False
+    pattern = []
+    for _ in range(20):  # the peer never answers a spin: spin, block 2, spin, block 4, ... 8, 8
+        polls = conn.polls
+        assert wait(conn, None, 1.0) == ["blocked"]
+        pattern.append("s" if conn.polls > polls else "b")
+    assert "".join(pattern) == "sbbsbbbbsbbbbbbbbsbb"
+    assert wait.expired_spins == 4
+    conn.answer_polls = True  # the peer is back: the rest of the back-off, then spins again
+    assert [wait(conn, None, 1.0) for _ in range(7)] == [["blocked"]] * 6 + [["polled"]]
+    assert wait._backoff == 4  # halved by the answered spin
+    with pytest.raises(LinkTimeout):
+        SpinWait(0.01)(_FakeConn(), None, 0.005)  # a spin as long as the timeout: no blocking wait
 
 
 def test_thousand_hil_sensor_frames_arrive_in_order(tcp_pair):
