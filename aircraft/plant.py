@@ -178,6 +178,8 @@ class WingPlant:
         self._mass_kg = airframe.mass_kg
         self._held_thrust: tuple[float, float] | None = None
         self._truth_nodes += [self._voltage, self._omega, self._thrust]
+        self._attitude_altitude_nodes = [self._truth_nodes[_TRUTH_PATHS.index(path)] for path in (
+            "attitude/phi-rad", "attitude/theta-rad", "attitude/psi-rad", "position/h-agl-ft")]
 
     # --- the propulsion state, kept by JSBSim (SI) --------------------------------------------
     @property
@@ -354,6 +356,13 @@ class WingPlant:
                 (self._pi.get_double_value(), self._qi.get_double_value(),
                  self._ri.get_double_value()))
 
+    def attitude_altitude(self) -> tuple[float, float, float, float]:
+        """(phi, theta, psi, altitude_m): the part of :meth:`truth` the barometer and the
+        magnetometer need, for the plant to sample them before the whole truth."""
+        phi, theta, psi, h = self._attitude_altitude_nodes
+        return (phi.get_double_value(), theta.get_double_value(), psi.get_double_value(),
+                h.get_double_value() * FT)
+
     def truth(self) -> TruthSample:
         """Everything a log or a test wants to know about the true state (not for control)."""
         accel, gyro = self.imu_truth()
@@ -367,11 +376,11 @@ class WingPlant:
             v_north_mps=vn * FT, v_east_mps=ve * FT, v_down_mps=vd * FT,
             delta_left_rad=left, delta_right_rad=right,
             voltage_v=voltage, omega_radps=omega, thrust_n=thrust,
-            specific_force_mps2=accel, gyro_radps=gyro, quaternion=_quat(phi, theta, psi),
+            specific_force_mps2=accel, gyro_radps=gyro, quaternion=attitude_quaternion(phi, theta, psi),
         )
 
 
-def _quat(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
+def attitude_quaternion(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
     """Attitude quaternion (w, x, y, z), NED to body, from the Euler angles (ZYX)."""
     cr, sr = math.cos(phi / 2), math.sin(phi / 2)
     cp, sp = math.cos(theta / 2), math.sin(theta / 2)

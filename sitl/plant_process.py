@@ -29,7 +29,7 @@ from typing import Callable
 import numpy as np
 
 from aircraft.airframe import load_airframe
-from aircraft.plant import HOME_ALT_M, TruthSample, WingPlant
+from aircraft.plant import HOME_ALT_M, TruthSample, WingPlant, attitude_quaternion
 from aircraft.trim import trim_level
 from link.hil import (
     MSG_ID_HEARTBEAT,
@@ -232,24 +232,25 @@ class SimWorld:
     def truth_due(self) -> bool:
         return self.tick % self.truth_every == 0
 
-    def baro(self, truth: TruthSample) -> tuple[float, float, float]:
-        """(pressure hPa, pressure altitude m, temperature degC), ISA troposphere plus noise."""
-        alt_msl_m = HOME_ALT_M + truth.altitude_m
+    def baro(self, altitude_m: float) -> tuple[float, float, float]:
+        """(pressure hPa, pressure altitude m, temperature degC) at ``altitude_m`` above the
+        field, ISA troposphere plus noise."""
+        alt_msl_m = HOME_ALT_M + altitude_m
         temp_k = SEA_LEVEL_TEMPERATURE_K - LAPSE_RATE_KPM * alt_msl_m
         pressure = SEA_LEVEL_PRESSURE_HPA * (temp_k / SEA_LEVEL_TEMPERATURE_K) ** 5.25588
         pressure += self.options.sensors.baro_noise_hpa * self._rng.standard_normal()
         pressure_alt = (1.0 - (pressure / SEA_LEVEL_PRESSURE_HPA) ** 0.190263) * 44330.8
         return pressure, pressure_alt, temp_k - 273.15
 
-    def mag(self, truth: TruthSample) -> tuple[float, float, float]:
-        """Earth field in body axes (gauss) plus white noise."""
-        w, x, y, z = truth.quaternion  # NED -> body
-        r = ((1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)),
-             (2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)),
-             (2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)))
-        n = self._rng.standard_normal(3) * self.options.sensors.mag_noise_gauss
-        m = MAG_NED_GAUSS
-        return tuple(r[i][0] * m[0] + r[i][1] * m[1] + r[i][2] * m[2] + n[i] for i in range(3))
+    def mag(self, quaternion: tuple[float, float, float, float]) -> tuple[float, float, float]:
+        """Earth field in body axes (gauss) plus white noise, at the attitude ``quaternion``
+        (NED to body, as ``TruthSample.quaternion``)."""
+        w, x, y, z = quaternion
+        nx, ny, nz = (self._rng.standard_normal(3) * self.options.sensors.mag_noise_gauss).tolist()
+        mn, me, md = MAG_NED_GAUSS
+        return ((1 - 2 * (y * y + z * z)) * mn + 2 * (x * y + w * z) * me + 2 * (x * z - w * y) * md + nx,
+                2 * (x * y - w * z) * mn + (1 - 2 * (x * x + z * z)) * me + 2 * (y * z + w * x) * md + ny,
+                2 * (x * z + w * y) * mn + 2 * (y * z - w * x) * me + (1 - 2 * (x * x + y * y)) * md + nz)
 
     def gps(self, truth: TruthSample) -> GpsFix:
         """A fix with first-order Gauss-Markov position error and white velocity noise."""
@@ -466,19 +467,21 @@ class PlantProcess:
             truth = w.plant.truth()  # for the record, while the node computes
             w.draw_imu_error()
             return truth
-        truth = w.plant.truth()
+        # baro and mag from the few states they need; the whole truth once HIL_SENSOR is out
+        phi, theta, psi, altitude_m = w.plant.attitude_altitude()
         flags = IMU_ONLY
         mag = (0.0, 0.0, 0.0)
         pressure = pressure_alt = temperature = 0.0
         if w.baro_due():
-            pressure, pressure_alt, temperature = w.baro(truth)
+            pressure, pressure_alt, temperature = w.baro(altitude_m)
             flags |= UPDATED_ABS_PRESSURE | UPDATED_PRESSURE_ALT | UPDATED_TEMPERATURE
         if w.mag_due():
-            mag = w.mag(truth)
+            mag = w.mag(attitude_quaternion(phi, theta, psi))
             flags |= UPDATED_MAG
         conn.send(pack_hil_sensor(mav, t_usec, accel[0], accel[1], accel[2], gyro[0], gyro[1], gyro[2],
                                   mag[0], mag[1], mag[2], pressure, 0.0, pressure_alt, temperature,
                                   flags, 0))
+        truth = w.plant.truth()
         extra = b""
         if w.gps_due():
             extra += pack_hil_gps(mav, w.gps(truth))
