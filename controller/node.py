@@ -51,7 +51,8 @@ from link.codec import pack_hil_actuator_controls
 from link.mav import FrameParser, new_mavlink, pack_message
 from link.tlog import TlogWriter
 from link.transport import (
-    LinkTimeout, PeerClosed, SpinWait, UdpEndpoint, connect_with_retry, parse_endpoint,
+    DEFAULT_SPIN_S, LinkTimeout, PeerClosed, SpinWait, UdpEndpoint, connect_with_retry,
+    parse_endpoint,
 )
 
 log = logging.getLogger(__name__)
@@ -94,7 +95,7 @@ class NodeOptions:
     tlog: str | None = None
     plant_system_id: int = PLANT_SYSTEM_ID
     status_interval_s: float | None = None
-    spin_s: float = 0.002                    # poll this long before blocking (lockstep latency)
+    spin_s: float = DEFAULT_SPIN_S           # poll this long before blocking (see SpinWait)
     record: str | None = None                # .npz of the estimates per tick (runs the shadow)
 
     def __post_init__(self) -> None:

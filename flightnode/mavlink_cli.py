@@ -51,6 +51,11 @@ def _turbulence(text: str) -> str:
     return text
 
 
+def _spin(args: argparse.Namespace) -> dict:
+    """``spin_s`` for the options if --spin was given (else the library's default)."""
+    return {} if args.spin is None else {"spin_s": max(args.spin, 0.0)}
+
+
 def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--airframe", default="wing", help="airframe folder under aircraft/ (default wing)")
     p.add_argument("--airspeed", type=positive_float, default=15.0, metavar="M_S",
@@ -63,9 +68,10 @@ def _add_common(p: argparse.ArgumentParser) -> None:
                    help="wall-clock seconds to wait for the peer at start-up (default 60)")
     p.add_argument("--status", type=positive_float, default=None, metavar="S",
                    help="print a STATUS {json} line every S wall seconds (for the session)")
-    p.add_argument("--spin", type=float, default=0.002, metavar="S",
-                   help="lockstep: poll the link this long before a blocking wait (default 0.002; "
-                        "0 saves CPU, costs latency)")
+    p.add_argument("--spin", type=float, default=None, metavar="S",
+                   help="lockstep: poll the link this long before a blocking wait, backing off while "
+                        "spins expire (default link.transport.DEFAULT_SPIN_S, 0.5 ms; 0 saves CPU, "
+                        "costs latency)")
     p.add_argument("--json", action="store_true", help="print the result as one JSON line")
 
 
@@ -109,7 +115,7 @@ def cmd_plant(args: argparse.Namespace) -> int:
         opts = PlantOptions(world=_world_options(args), hil=args.hil, speed=args.speed,
                             duration_s=args.duration, timeout_s=args.timeout,
                             connect_timeout_s=args.connect_timeout, record=args.record,
-                            status_interval_s=args.status, spin_s=max(args.spin, 0.0),
+                            status_interval_s=args.status, **_spin(args),
                             on_listening=lambda where: _say(f"plant: HIL server listening on {where}"))
     except ValueError as exc:
         _say(f"flightnode plant: error: {exc}", sys.stderr)
@@ -134,7 +140,7 @@ def cmd_node(args: argparse.Namespace) -> int:
                            observer=args.observer, scenario=args.scenario, hil=args.hil,
                            gcs=None if args.gcs == "none" else args.gcs, timeout_s=args.timeout,
                            connect_timeout_s=args.connect_timeout, tlog=args.log,
-                           status_interval_s=args.status, spin_s=max(args.spin, 0.0),
+                           status_interval_s=args.status, **_spin(args),
                            record=args.record)
     except ValueError as exc:
         _say(f"flightnode node: error: {exc}", sys.stderr)

@@ -24,6 +24,10 @@ DEFAULT_GCS_PORT = 14550
 DEFAULT_RECV_BUFFER_BYTES = 65536
 _MAX_QUEUED_MESSAGES = 100_000
 _UNSET = object()  # settimeout cache sentinel (None is a valid timeout: blocking)
+#: Lockstep spin before a blocking wait (SpinWait).  An answer takes ~50-200 us; measured with
+#: other simulations on the machine (9 interleaved runs each), 0.5 ms gave 24.5x real time on
+#: average, 2 ms 16.4x and 0.3 ms 15.8x: a longer spin holds a core the peer may need.
+DEFAULT_SPIN_S = 0.0005
 
 
 class LinkError(Exception):

@@ -26,7 +26,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
 IMU_RATE_HZ = 250.0
-SPIN_S = 0.002  # the plant's and node's default spin before a blocking wait
+SPIN_S = 0.002  # the floor's spin before a blocking wait, as defined (SITL: DEFAULT_SPIN_S + back-off)
 
 
 def _rss_mb() -> float:

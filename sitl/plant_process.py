@@ -53,7 +53,8 @@ from link.stop import Stop, raise_stop_on_signals, restore_signals
 from link.codec import pack_hil_sensor
 from link.mav import FrameParser, new_mavlink
 from link.transport import (
-    Endpoint, HilConnection, HilServer, LinkTimeout, PeerClosed, SpinWait, parse_endpoint,
+    DEFAULT_SPIN_S, Endpoint, HilConnection, HilServer, LinkTimeout, PeerClosed, SpinWait,
+    parse_endpoint,
 )
 from sitl.sensors import ImuModel, ImuSpec
 
@@ -297,7 +298,7 @@ class PlantOptions:
     record: str | None = None                # .npz or .csv of the truth, one row per tick
     node_system_id: int = NODE_SYSTEM_ID
     status_interval_s: float | None = None   # print machine-readable STATUS lines (session)
-    spin_s: float = 0.002                    # lockstep: poll this long before blocking (see SpinWait)
+    spin_s: float = DEFAULT_SPIN_S           # lockstep: poll this long before blocking (see SpinWait)
     on_listening: Callable[[str], None] | None = None
 
     def __post_init__(self) -> None:
