@@ -47,11 +47,12 @@ from link.hil import (
 )
 from link import record
 from link.stop import Stop, raise_stop_on_signals, restore_signals
+from link.codec import pack_hil_actuator_controls
 from link.mav import FrameParser, new_mavlink, pack_message
 from link.tlog import TlogWriter
 from link.transport import (
-    LinkTimeout, PeerClosed, UdpEndpoint, connect_with_retry, parse_endpoint,
-    wait_messages,
+    DEFAULT_SPIN_S, LinkTimeout, PeerClosed, SpinWait, UdpEndpoint, connect_with_retry,
+    parse_endpoint,
 )
 
 log = logging.getLogger(__name__)
@@ -94,7 +95,7 @@ class NodeOptions:
     tlog: str | None = None
     plant_system_id: int = PLANT_SYSTEM_ID
     status_interval_s: float | None = None
-    spin_s: float = 0.002                    # poll this long before blocking (lockstep latency)
+    spin_s: float = DEFAULT_SPIN_S           # poll this long before blocking (see SpinWait)
     record: str | None = None                # .npz of the estimates per tick (runs the shadow)
 
     def __post_init__(self) -> None:
@@ -227,9 +228,9 @@ class FlightNode:
         next_status = next_telemetry if self._status and opts.status_interval_s else math.inf
         respond = self._respond
         update = self.controller.update
-        spin_s = opts.spin_s
+        wait_messages = SpinWait(opts.spin_s)
         while True:
-            msgs = wait_messages(conn, parser, timeout_s, spin_s)
+            msgs = wait_messages(conn, parser, timeout_s)
             timeout_s = opts.timeout_s
             for m in msgs:
                 mid = m.get_msgId()
@@ -299,8 +300,7 @@ class FlightNode:
             c[1] = min(max(cmd.delta_right_rad / emax, -1.0), 1.0)
             c[2] = min(max(cmd.voltage_v / self.battery_voltage_v, 0.0), 1.0)
             self.last_voltage_v = cmd.voltage_v
-        msg = self.mav.hil_actuator_controls_encode(t_usec, c, mode, HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP)
-        return pack_message(self.mav, msg)
+        return pack_hil_actuator_controls(self.mav, t_usec, c, mode, HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP)
 
     def _record_pending(self) -> None:
         """The record row of the tick just answered; then the shadow observer's update with the

@@ -24,6 +24,10 @@ DEFAULT_GCS_PORT = 14550
 DEFAULT_RECV_BUFFER_BYTES = 65536
 _MAX_QUEUED_MESSAGES = 100_000
 _UNSET = object()  # settimeout cache sentinel (None is a valid timeout: blocking)
+#: Lockstep spin before a blocking wait (SpinWait).  An answer takes ~50-200 us; measured with
+#: other simulations on the machine (9 interleaved runs each), 0.5 ms gave 24.5x real time on
+#: average, 2 ms 16.4x and 0.3 ms 15.8x: a longer spin holds a core the peer may need.
+DEFAULT_SPIN_S = 0.0005
 
 
 class LinkError(Exception):
@@ -109,8 +113,19 @@ class HilConnection:
         """Send whole frames.  A dead peer raises PeerClosed (the kernel may accept one more
         write after the peer died; the next one fails), a stuck one LinkTimeout."""
         sock = self._live_socket()
-        self._set_timeout(self._send_timeout_s)
         try:
+            if self._timeout == 0.0:
+                # Polling left the socket non-blocking: try the send as it is, which spares
+                # two settimeout calls and the readiness poll CPython makes before a timed
+                # send (~1 us per frame); the bounded wait is only for a full send buffer.
+                try:
+                    sent = sock.send(data)
+                except BlockingIOError:
+                    sent = 0
+                if sent == len(data):
+                    return
+                data = data[sent:]
+            self._set_timeout(self._send_timeout_s)
             sock.sendall(data)
         except socket.timeout as exc:
             raise LinkTimeout(f"peer {self.peer} to take {len(data)} bytes", self._send_timeout_s) from exc
@@ -126,22 +141,26 @@ class HilConnection:
         return self._read_messages(parser, timeout_s, time.monotonic(), timeout_s, "a MAVLink message")
 
     def poll(self, parser: FrameParser) -> list[MAVLinkMessage]:
-        """Whatever good messages are queued or already received; never blocks."""
-        out = self._drain_queue() if self._queue else []
+        """Queued messages, else those of the first read that completes one; never blocks.
+
+        It returns as soon as it has messages, rather than reading until the socket is empty:
+        in lockstep that last, failing read would delay every answer (~1 us)."""
+        if self._queue:
+            return self._drain_queue()
         sock = self._live_socket()
         self._set_timeout(0.0)
         while True:
             try:
                 n = sock.recv_into(self._buf)
             except (BlockingIOError, socket.timeout):
-                return out
+                return []
             except (ConnectionResetError, ConnectionAbortedError) as exc:
                 raise PeerClosed(f"peer {self.peer} reset the HIL link ({exc})") from exc
             if n == 0:
-                if out:
-                    return out  # hand over what arrived before the close; the next call raises
                 raise PeerClosed(f"peer {self.peer} closed the HIL link")
-            out.extend(parser.feed(self._view[:n]))
+            out = parser.feed(self._view[:n])
+            if out:
+                return out
 
     def wait_for(
         self,
@@ -422,24 +441,50 @@ def _address_text(address: tuple) -> str:
     return f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
 
 
-def wait_messages(conn: HilConnection, parser: FrameParser, timeout_s: float, spin_s: float) -> list:
-    """Good messages: poll without blocking for up to ``spin_s``, then block up to ``timeout_s``.
+class SpinWait:
+    """Lockstep waits on one connection: poll for up to ``spin_s``, then block, and stop
+    spinning for a while when spins keep failing.
 
-    In lockstep the answer usually comes within a few hundred microseconds; a blocking wait
-    lets the (virtual) CPU idle and the wake-up costs more than the answer (measured on this
-    2-core VM: ~630 us per tick blocking, see scripts/bench.py).  Spinning keeps it awake.
+    In lockstep the answer usually comes within a hundred microseconds; a blocking wait lets
+    the (virtual) CPU idle and the wake-up costs more than the answer (measured on this 2-core
+    VM: ~630 us per tick blocking, see scripts/bench.py), so spinning keeps it awake.  But when
+    other processes want the cores too, a spinning waiter holds one while its peer waits for
+    it: measured with the other engineer's simulations running, a 2 ms spin made the lockstep
+    loop 1x real time where blocking waits gave 15-18x.  So a spin that expires (the peer was
+    not running) turns spinning off for the next ``backoff`` waits, a number that doubles at
+    each expired spin (up to ``max_backoff``) and halves at each answered one.
     """
-    if spin_s > 0.0:
-        clock = time.monotonic
-        end = clock() + min(spin_s, timeout_s)
-        poll = conn.poll
-        while True:
-            msgs = poll(parser)
-            if msgs:
-                return msgs
-            if clock() >= end:
-                break
-        timeout_s -= spin_s
-        if timeout_s <= 0.0:
-            raise LinkTimeout(f"a MAVLink message from {conn.peer}", spin_s)
-    return conn.recv_messages(parser, timeout_s)
+
+    def __init__(self, spin_s: float, min_backoff: int = 8, max_backoff: int = 1024) -> None:
+        self.spin_s = spin_s
+        self._min_backoff = min_backoff
+        self._max_backoff = max_backoff
+        self._backoff = min_backoff
+        self._blocking_left = 0
+        self.expired_spins = 0
+
+    def __call__(self, conn: HilConnection, parser: FrameParser, timeout_s: float) -> list[MAVLinkMessage]:
+        """Good messages: poll for up to ``spin_s`` (unless backing off), then block up to
+        ``timeout_s`` in all; LinkTimeout or PeerClosed."""
+        spin_s = self.spin_s
+        if spin_s > 0.0 and self._blocking_left == 0:
+            clock = time.monotonic
+            end = clock() + min(spin_s, timeout_s)
+            poll = conn.poll
+            while True:
+                msgs = poll(parser)
+                if msgs:
+                    if self._backoff > self._min_backoff:
+                        self._backoff //= 2
+                    return msgs
+                if clock() >= end:
+                    break
+            self.expired_spins += 1
+            self._blocking_left = self._backoff
+            self._backoff = min(2 * self._backoff, self._max_backoff)
+            timeout_s -= spin_s
+            if timeout_s <= 0.0:
+                raise LinkTimeout(f"a MAVLink message from {conn.peer}", spin_s)
+        elif self._blocking_left:
+            self._blocking_left -= 1
+        return conn.recv_messages(parser, timeout_s)

@@ -29,7 +29,7 @@ from typing import Callable
 import numpy as np
 
 from aircraft.airframe import load_airframe
-from aircraft.plant import HOME_ALT_M, TruthSample, WingPlant
+from aircraft.plant import HOME_ALT_M, TruthSample, WingPlant, attitude_quaternion
 from aircraft.trim import trim_level
 from link.hil import (
     MSG_ID_HEARTBEAT,
@@ -50,13 +50,17 @@ from link.hil import (
 )
 from link import record
 from link.stop import Stop, raise_stop_on_signals, restore_signals
-from link.mav import FrameParser, new_mavlink, pack_message
+from link.codec import pack_hil_sensor
+from link.mav import FrameParser, new_mavlink
 from link.transport import (
-    Endpoint, HilConnection, HilServer, LinkTimeout, PeerClosed, parse_endpoint, wait_messages,
+    DEFAULT_SPIN_S, Endpoint, HilConnection, HilServer, LinkTimeout, PeerClosed, SpinWait,
+    parse_endpoint,
 )
 from sitl.sensors import ImuModel, ImuSpec
 
 log = logging.getLogger(__name__)
+
+IMU_ONLY = UPDATED_ACCEL | UPDATED_GYRO   # fields_updated of a tick without baro or mag
 
 EXIT_OK = 0
 EXIT_PLANT_ERROR = 1
@@ -153,9 +157,6 @@ def _truth_row(t: TruthSample) -> tuple:
             t.delta_right_rad, t.voltage_v, t.omega_radps, t.thrust_n)
 
 
-_ZERO3 = np.zeros(3)
-
-
 def _every(rate_hz: float, imu_rate_hz: float) -> int:
     """Ticks between two samples of a sensor at ``rate_hz`` (at least 1)."""
     return max(1, int(round(imu_rate_hz / rate_hz)))
@@ -216,13 +217,9 @@ class SimWorld:
                 (gyro[0] + eg[0], gyro[1] + eg[1], gyro[2] + eg[2]))
 
     def draw_imu_error(self) -> tuple[list[float], list[float]]:
-        """Draw the next IMU error (bias + noise, independent of the state) ahead of time.
-
-        ``ImuModel.sample(0, 0)`` is exactly its error; drawing it while waiting for the node
-        takes it off the lockstep critical path.
-        """
-        ea, eg = self.imu.sample(_ZERO3, _ZERO3)
-        self._imu_error = (ea.tolist(), eg.tolist())
+        """Draw the next IMU error (bias + noise, independent of the state) ahead of time:
+        drawn while waiting for the node, it is off the lockstep critical path."""
+        self._imu_error = self.imu.error()
         return self._imu_error
 
     def baro_due(self) -> bool:
@@ -237,24 +234,25 @@ class SimWorld:
     def truth_due(self) -> bool:
         return self.tick % self.truth_every == 0
 
-    def baro(self, truth: TruthSample) -> tuple[float, float, float]:
-        """(pressure hPa, pressure altitude m, temperature degC), ISA troposphere plus noise."""
-        alt_msl_m = HOME_ALT_M + truth.altitude_m
+    def baro(self, altitude_m: float) -> tuple[float, float, float]:
+        """(pressure hPa, pressure altitude m, temperature degC) at ``altitude_m`` above the
+        field, ISA troposphere plus noise."""
+        alt_msl_m = HOME_ALT_M + altitude_m
         temp_k = SEA_LEVEL_TEMPERATURE_K - LAPSE_RATE_KPM * alt_msl_m
         pressure = SEA_LEVEL_PRESSURE_HPA * (temp_k / SEA_LEVEL_TEMPERATURE_K) ** 5.25588
         pressure += self.options.sensors.baro_noise_hpa * self._rng.standard_normal()
         pressure_alt = (1.0 - (pressure / SEA_LEVEL_PRESSURE_HPA) ** 0.190263) * 44330.8
         return pressure, pressure_alt, temp_k - 273.15
 
-    def mag(self, truth: TruthSample) -> tuple[float, float, float]:
-        """Earth field in body axes (gauss) plus white noise."""
-        w, x, y, z = truth.quaternion  # NED -> body
-        r = ((1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)),
-             (2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)),
-             (2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)))
-        n = self._rng.standard_normal(3) * self.options.sensors.mag_noise_gauss
-        m = MAG_NED_GAUSS
-        return tuple(r[i][0] * m[0] + r[i][1] * m[1] + r[i][2] * m[2] + n[i] for i in range(3))
+    def mag(self, quaternion: tuple[float, float, float, float]) -> tuple[float, float, float]:
+        """Earth field in body axes (gauss) plus white noise, at the attitude ``quaternion``
+        (NED to body, as ``TruthSample.quaternion``)."""
+        w, x, y, z = quaternion
+        nx, ny, nz = (self._rng.standard_normal(3) * self.options.sensors.mag_noise_gauss).tolist()
+        mn, me, md = MAG_NED_GAUSS
+        return ((1 - 2 * (y * y + z * z)) * mn + 2 * (x * y + w * z) * me + 2 * (x * z - w * y) * md + nx,
+                2 * (x * y - w * z) * mn + (1 - 2 * (x * x + z * z)) * me + 2 * (y * z + w * x) * md + ny,
+                2 * (x * z + w * y) * mn + 2 * (y * z - w * x) * me + (1 - 2 * (x * x + y * y)) * md + nz)
 
     def gps(self, truth: TruthSample) -> GpsFix:
         """A fix with first-order Gauss-Markov position error and white velocity noise."""
@@ -281,9 +279,7 @@ class SimWorld:
 
     def advance(self) -> None:
         """Run the physics steps of one tick under the applied command."""
-        step = self.plant.step
-        for _ in range(self.steps_per_tick):
-            step()
+        self.plant.advance(self.steps_per_tick)
         self.tick += 1
 
 
@@ -303,7 +299,7 @@ class PlantOptions:
     record: str | None = None                # .npz or .csv of the truth, one row per tick
     node_system_id: int = NODE_SYSTEM_ID
     status_interval_s: float | None = None   # print machine-readable STATUS lines (session)
-    spin_s: float = 0.002                    # lockstep: poll this long before blocking (see wait_messages)
+    spin_s: float = DEFAULT_SPIN_S           # lockstep: poll this long before blocking (see SpinWait)
     on_listening: Callable[[str], None] | None = None
 
     def __post_init__(self) -> None:
@@ -461,50 +457,44 @@ class PlantProcess:
             log.exception("plant: physics step under failsafe failed")
 
     # --- one tick's outgoing frames
-    def _sensor_frames(self) -> tuple[bytes, bytes, TruthSample | None]:
-        """(HIL_SENSOR frame, HIL_GPS/HIL_STATE_QUATERNION frames due this tick, truth if read)."""
-        w = self.world
-        mav = self.mav
-        t_usec = w.time_usec
-        accel, gyro = w.imu_sample()
-        flags = UPDATED_ACCEL | UPDATED_GYRO
-        mag = (0.0, 0.0, 0.0)
-        pressure = pressure_alt = temperature = 0.0
-        truth = None
-        extra = b""
-        if w.is_slow_tick():
-            truth = w.plant.truth()
-            if w.baro_due():
-                pressure, pressure_alt, temperature = w.baro(truth)
-                flags |= UPDATED_ABS_PRESSURE | UPDATED_PRESSURE_ALT | UPDATED_TEMPERATURE
-            if w.mag_due():
-                mag = w.mag(truth)
-                flags |= UPDATED_MAG
-        msg = mav.hil_sensor_encode(
-            t_usec, accel[0], accel[1], accel[2], gyro[0], gyro[1], gyro[2], mag[0], mag[1], mag[2],
-            pressure, 0.0, pressure_alt, temperature, flags, 0)
-        imu_frame = pack_message(mav, msg)
-        if truth is not None:
-            if w.gps_due():
-                extra += pack_hil_gps(mav, w.gps(truth))
-            if w.truth_due():
-                extra += pack_hil_state_quaternion(
-                    mav, t_usec, truth.quaternion, (truth.p_radps, truth.q_radps, truth.r_radps),
-                    truth.lat_deg, truth.lon_deg, HOME_ALT_M + truth.altitude_m,
-                    (truth.v_north_mps, truth.v_east_mps, truth.v_down_mps),
-                    truth.airspeed_mps, truth.airspeed_mps, truth.specific_force_mps2)
-        return imu_frame, extra, truth
-
     def _send_tick(self) -> TruthSample:
         """Send this tick's frames: HIL_SENSOR first (the node answers it at once), then GPS
-        and truth (the node parses them while the physics runs); the truth at this tick."""
-        conn, w = self.conn, self.world
-        imu_frame, extra, truth = self._sensor_frames()
-        conn.send(imu_frame)
+        and truth, packed and sent while the node computes; the truth at this tick."""
+        w, conn, mav = self.world, self.conn, self.mav
+        t_usec = w.time_usec
+        accel, gyro = w.imu_sample()
+        if not w.is_slow_tick():
+            conn.send(pack_hil_sensor(mav, t_usec, accel[0], accel[1], accel[2], gyro[0], gyro[1],
+                                      gyro[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, IMU_ONLY, 0))
+            truth = w.plant.truth()  # for the record, while the node computes
+            w.draw_imu_error()
+            return truth
+        # baro and mag from the few states they need; the whole truth once HIL_SENSOR is out
+        phi, theta, psi, altitude_m = w.plant.attitude_altitude()
+        flags = IMU_ONLY
+        mag = (0.0, 0.0, 0.0)
+        pressure = pressure_alt = temperature = 0.0
+        if w.baro_due():
+            pressure, pressure_alt, temperature = w.baro(altitude_m)
+            flags |= UPDATED_ABS_PRESSURE | UPDATED_PRESSURE_ALT | UPDATED_TEMPERATURE
+        if w.mag_due():
+            mag = w.mag(attitude_quaternion(phi, theta, psi))
+            flags |= UPDATED_MAG
+        conn.send(pack_hil_sensor(mav, t_usec, accel[0], accel[1], accel[2], gyro[0], gyro[1], gyro[2],
+                                  mag[0], mag[1], mag[2], pressure, 0.0, pressure_alt, temperature,
+                                  flags, 0))
+        truth = w.plant.truth()
+        extra = b""
+        if w.gps_due():
+            extra += pack_hil_gps(mav, w.gps(truth))
+        if w.truth_due():
+            extra += pack_hil_state_quaternion(
+                mav, t_usec, truth.quaternion, (truth.p_radps, truth.q_radps, truth.r_radps),
+                truth.lat_deg, truth.lon_deg, HOME_ALT_M + truth.altitude_m,
+                (truth.v_north_mps, truth.v_east_mps, truth.v_down_mps),
+                truth.airspeed_mps, truth.airspeed_mps, truth.specific_force_mps2)
         if extra:
             conn.send(extra)
-        if truth is None:
-            truth = w.plant.truth()  # for the record, while the node computes
         w.draw_imu_error()
         return truth
 
@@ -537,13 +527,14 @@ class PlantProcess:
         w = self.world
         conn, parser = self.conn, self.parser
         timeout_s = self.options.timeout_s
-        spin_s = self.options.spin_s
+        wait_messages = SpinWait(self.options.spin_s)
         end_tick = self._end_tick()
         rows = self.rows
         status_due = self._status_clock()
         while w.tick < end_tick:
             tick_usec = w.time_usec
             truth = self._send_tick()
+            row = _truth_row(truth)  # built while the node computes
             deadline = time.monotonic() + timeout_s
             answered = False
             while not answered:
@@ -552,7 +543,7 @@ class PlantProcess:
                     raise LinkTimeout(f"HIL_ACTUATOR_CONTROLS for time_usec {tick_usec} from {conn.peer}",
                                       timeout_s)
                 try:
-                    msgs = wait_messages(conn, parser, remaining, spin_s)
+                    msgs = wait_messages(conn, parser, remaining)
                 except LinkTimeout:
                     raise LinkTimeout(f"HIL_ACTUATOR_CONTROLS for time_usec {tick_usec} from {conn.peer}",
                                       timeout_s) from None
@@ -564,8 +555,8 @@ class PlantProcess:
                             answered = True
             act = self.last_good if self.last_good is not None else FAILSAFE
             w.apply(act)
-            rows.append(_truth_row(truth) + (act.delta_left_rad, act.delta_right_rad, act.voltage_v,
-                                             float(self.last_good is not None)))
+            rows.append(row + (act.delta_left_rad, act.delta_right_rad, act.voltage_v,
+                               float(self.last_good is not None)))
             w.advance()
             if status_due is not None:
                 status_due = self._maybe_status(status_due, truth, 0.0)
