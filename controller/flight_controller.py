@@ -72,7 +72,8 @@ class FlightController:
         self.estimate: StateEstimate = self.observer.estimate()
         self.last_command: Command | None = None
         self.rejected_samples = 0
-        self._pending: tuple[np.ndarray, np.ndarray, Command] | None = None
+        self._pending: tuple[tuple, tuple, Command] | None = None
+        self._ahead: tuple[Reference, Command] | None = None   # next period's, for its reference
         self._warm_up_ticks = acquisition_updates(design)
         self._ticks = 0
         trim_left = trim.elevator_rad - trim.aileron_rad
@@ -91,36 +92,46 @@ class FlightController:
     def set_reference(self, ref: Reference) -> None:
         self.reference = ref
 
-    def step(self, accel_mps2: np.ndarray, gyro_radps: np.ndarray) -> Command:
+    def step(self, accel_mps2, gyro_radps, next_reference: Reference | None = None) -> Command:
         """Command for the coming period from the estimate, then the observer update."""
         cmd = self.command(accel_mps2, gyro_radps)
-        self.update()
+        self.update(next_reference)
         return cmd
 
-    def command(self, accel_mps2: np.ndarray, gyro_radps: np.ndarray) -> Command:
+    def command(self, accel_mps2, gyro_radps) -> Command:
         """The law's command for the coming period, from the estimate of the previous update.
 
-        The observer's update with this sample waits for :meth:`update`, so that a node can send
-        the command first and update while the plant integrates. A sample with a non-finite
-        value is not used: the last command is kept (and counted), so that one corrupt sample
-        cannot poison the observer state.
+        The law needs the estimate and the reference, not this sample, so :meth:`update`
+        computes it ahead, while the plant integrates, and this only checks the sample and
+        hands it over (or computes it, when the reference is not the one it was computed for).
+        The observer's update with this sample waits for :meth:`update`. A sample with a
+        non-finite value is not used: the last command is kept (and counted), so that one
+        corrupt sample cannot poison the observer state.
         """
-        accel = np.asarray(accel_mps2, dtype=float)
-        gyro = np.asarray(gyro_radps, dtype=float)
-        if not (np.all(np.isfinite(accel)) and np.all(np.isfinite(gyro))):
+        a0, a1, a2 = accel_mps2
+        g0, g1, g2 = gyro_radps
+        isfinite = math.isfinite
+        if not (isfinite(a0) and isfinite(a1) and isfinite(a2) and isfinite(g0) and isfinite(g1)
+                and isfinite(g2)):
             self.rejected_samples += 1
             if self.last_command is None:
                 raise ValueError("first IMU sample is not finite")
             self._pending = None
             return self.last_command
-        cmd = self.law.command(self.estimate, self.reference) if self.engaged else self._trim_command
+        ahead = self._ahead
+        cmd = ahead[1] if ahead is not None and ahead[0] == self.reference else self._law_command(self.reference)
+        self._ahead = None
         self._ticks += 1
-        self._pending = (accel, gyro, cmd)
+        self._pending = ((a0, a1, a2), (g0, g1, g2), cmd)
         self.last_command = cmd
         return cmd
 
-    def update(self) -> None:
-        """The observer's update with the sample and command of the last :meth:`command`."""
+    def _law_command(self, ref: Reference) -> Command:
+        return self.law.command(self.estimate, ref) if self.engaged else self._trim_command
+
+    def update(self, next_reference: Reference | None = None) -> None:
+        """The observer's update with the sample and command of the last :meth:`command`, then
+        the command of the next period for ``next_reference`` (default: the current one)."""
         if self._pending is None:
             return
         accel, gyro, cmd = self._pending
@@ -132,3 +143,5 @@ class FlightController:
         if diverged(x):
             raise FloatingPointError(f"observer diverged (estimate u, v, w = {x[:3].round(1).tolist()} "
                                      f"m/s, p, q, r = {x[3:6].round(1).tolist()} rad/s)")
+        ref = self.reference if next_reference is None else next_reference
+        self._ahead = (ref, self._law_command(ref))

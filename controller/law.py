@@ -62,18 +62,18 @@ class Command(NamedTuple):
 
 @dataclass(frozen=True)
 class _LawPoint:
-    x_trim: np.ndarray   # (8,)
-    u_trim: np.ndarray   # (3,) dE*, dA*, F*
-    M: np.ndarray        # (3, 14) = [-K, G, -K_i], acting on (X^ - X*, R - Y*, z)
-    y_trim: np.ndarray   # (3,)
+    """U = U* - K (X^ - X*) + G (R - Y*) - K_i z = u0 + M (X^, R, z), the trims folded into u0."""
+
+    u0: np.ndarray       # (3,) U* + K X* - G Y*
+    M: np.ndarray        # (3, 14) = [-K, G, -K_i], acting on (X^, R, z)
 
 
 def _law_point(p: PointDesign) -> _LawPoint:
     t = p.model.trim
     x = np.array([t.u_mps, t.v_mps, t.w_mps, 0.0, 0.0, 0.0, t.phi_rad, t.theta_rad])
-    return _LawPoint(x_trim=x, u_trim=np.array([t.elevator_rad, t.aileron_rad, t.thrust_n]),
-                     M=np.hstack([-p.K, p.G, -p.K_i]),
-                     y_trim=np.array([t.u_mps, t.phi_rad, t.theta_rad - t.alpha_rad]))
+    y = np.array([t.u_mps, t.phi_rad, t.theta_rad - t.alpha_rad])
+    u = np.array([t.elevator_rad, t.aileron_rad, t.thrust_n])
+    return _LawPoint(u0=u + p.K @ x - p.G @ y, M=np.hstack([-p.K, p.G, -p.K_i]))
 
 
 @dataclass(frozen=True)
@@ -105,14 +105,24 @@ class UPhiGammaLaw:
         self._grid = [self._interpolated(points, self._lo + k * GRID_STEP_MPS) for k in range(n)]
         self.approach = False
         self.rates = ReferenceRates()
-        self._flown: np.ndarray | None = None
+        self._flown: tuple[float, float, float] | None = None
         nominal = design.nominal
-        self._y0 = _law_point(nominal).y_trim
-        self._Cm = nominal.C_c
-        self._Am, self._Bm = _zoh(nominal.model.A - nominal.model.B @ nominal.K,
-                                  nominal.model.B @ nominal.G, dt_s)
+        t = nominal.model.trim
+        y0 = np.array([t.u_mps, t.phi_rad, t.theta_rad - t.alpha_rad])
+        Am, Bm = _zoh(nominal.model.A - nominal.model.B @ nominal.K, nominal.model.B @ nominal.G, dt_s)
+        # (x_m, z)+ = W (x_m, z, Y, R, 1): x_m+ = Am x_m + Bm (R - Y*), z+ = z + T (Y - Y* - C_c x_m).
+        self._advance = {}
+        for integrate in (False, True):
+            W = np.zeros((11, 18))
+            W[:8, :8], W[:8, 14:17], W[:8, 17] = Am, Bm, -Bm @ y0
+            W[8:, 8:11] = np.eye(3)
+            if integrate and integral:
+                W[8:, :8], W[8:, 11:14], W[8:, 17] = -dt_s * nominal.C_c, dt_s * np.eye(3), -dt_s * y0
+            self._advance[integrate] = W
+        self._state = np.zeros(18)
+        self._state[17] = 1.0
         self.x_m = np.zeros(8)
-        self._pending: tuple[np.ndarray, np.ndarray, bool] | None = None
+        self._pending: tuple[tuple, tuple, bool] | None = None
         self._climb: tuple[float, float] | None = None
         self._lift_per_v2 = {a: lift_per_weight_per_v2(design, a) for a in (False, True)}
 
@@ -123,19 +133,30 @@ class UPhiGammaLaw:
             return
         y, r, saturated = self._pending
         self._pending = None
-        if self.integral and not saturated:
-            self.z += (y - (self._y0 + self._Cm @ self.x_m)) * self.dt_s
-        self.x_m = self._Am @ self.x_m + self._Bm @ (r - self._y0)
+        self._flown = r
+        w = self._state
+        w[:8], w[8:11], w[11:14], w[14:17] = self.x_m, self.z, y, r
+        nxt = self._advance[not saturated] @ w
+        self.x_m, self.z = nxt[:8], nxt[8:]
 
-    def _prefilter(self, r: tuple[float, float, float], y: np.ndarray) -> np.ndarray:
-        """The flown reference: moves towards ``r`` at the rates of ``self.rates``."""
-        if self._flown is None:  # start from where the aircraft is
-            self._flown = y.copy()
-        f = self._flown
-        for i, rate in enumerate((self.rates.u_mps2, self.rates.phi_radps, self.rates.gamma_radps)):
-            step = rate * self.dt_s
-            f[i] += min(max(r[i] - f[i], -step), step)
-        return f
+    def _prefilter(self, r: tuple[float, float, float], y: tuple[float, float, float]
+                   ) -> tuple[float, float, float]:
+        """The flown reference for the coming period: one step from the last towards ``r`` at
+        the rates of ``self.rates`` (kept by ``advance``, so that ``command`` has no effect)."""
+        f0, f1, f2 = y if self._flown is None else self._flown   # start where the aircraft is
+        s0, s1, s2 = self._steps
+        return (f0 + min(max(r[0] - f0, -s0), s0), f1 + min(max(r[1] - f1, -s1), s1),
+                f2 + min(max(r[2] - f2, -s2), s2))
+
+    @property
+    def rates(self) -> ReferenceRates:
+        return self._rates
+
+    @rates.setter
+    def rates(self, rates: ReferenceRates) -> None:
+        self._rates = rates
+        self._steps = (rates.u_mps2 * self.dt_s, rates.phi_radps * self.dt_s,
+                       rates.gamma_radps * self.dt_s)
 
     def _point(self, airspeed_mps: float) -> tuple[_LawPoint, PointDesign]:
         """The law at the grid airspeed nearest ``airspeed_mps``, with its nearest schedule
@@ -170,22 +191,20 @@ class UPhiGammaLaw:
         return cmd
 
     def command(self, est: StateEstimate, ref: Reference) -> Command:
-        """The command for the coming period from the estimate and the reference."""
+        """The command for the coming period from the estimate and the reference. It changes
+        nothing until ``advance``: calling it again (another reference) gives a fresh command."""
         af = self.design.airframe
         lp, dp = self._point(est.u_mps)
         limit = self.gamma_limit_rad(est.u_mps, ref)
         gamma_ref = min(ref.gamma_rad, limit)
         # gamma from the full kinematics (eq. 12 in a bank and with sideslip); u and phi direct.
-        y = np.array([est.u_mps, est.phi_rad, est.gamma_rad])
+        y = (est.u_mps, est.phi_rad, est.gamma_rad)
         r = self._prefilter((ref.u_mps, ref.phi_rad, gamma_ref), y)
         v = self._v
-        v[:8] = (est.u_mps, est.v_mps, est.w_mps, est.p_radps, est.q_radps, est.r_radps,
-                 est.phi_rad, est.theta_rad)
-        v[:8] -= lp.x_trim
+        v[:8] = est[:8]
         v[8:11] = r
-        v[8:11] -= lp.y_trim
-        v[11:] = self.z if self.integral else 0.0
-        de, da, thrust = (lp.u_trim + lp.M @ v).tolist()
+        v[11:] = self.z
+        de, da, thrust = (lp.u0 + lp.M @ v).tolist()
         u_air = max(est.u_mps, 1.0)
         thrust = max(thrust, 0.0)
         _, voltage = voltage_for_thrust_v(self.design, dp.observer.thrust_offset_n,

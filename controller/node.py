@@ -33,6 +33,7 @@ from aircraft.airframe import load_airframe
 from aircraft.plant import HOME_ALT_M
 from controller.design import DesignOptions, build_design
 from controller.flight_controller import FlightController, design_observer, shadow_kind
+from controller.law import Reference
 from controller.scenarios import SCENARIOS
 from observer.luenberger import LuenbergerObserver
 from link.hil import (
@@ -140,6 +141,7 @@ class FlightNode:
             self.rows = []
             self.shadow = design_observer(design, shadow_kind(options.observer))
         self.trim_u_mps = design.nominal.model.trim.u_mps
+        self._dt_s = 1.0 / design.options.imu_rate_hz
         self.scenario = SCENARIOS[options.scenario] if options.scenario else None
         self.elevon_max_rad = airframe.elevon_max_rad
         self.battery_voltage_v = airframe.battery_voltage_v
@@ -239,7 +241,7 @@ class FlightNode:
                 if mid == MSG_ID_HIL_SENSOR:
                     frame = respond(m)
                     conn.send(frame)
-                    update()  # the observer, while the plant integrates
+                    update(self._next_reference())  # observer and next command, while the plant integrates
                     if self._pending is not None:
                         self._record_pending()
                     if tlog:
@@ -267,6 +269,12 @@ class FlightNode:
                 self._status(json.dumps({"t_s": round(self.sim_time_s, 3),
                                          "airspeed_est_mps": round(e.airspeed_mps, 2),
                                          "mode": "armed", "samples": self.samples}))
+
+    def _next_reference(self) -> Reference | None:
+        """The scenario's reference one IMU period after this sample (None: unchanged)."""
+        if self.scenario is None:
+            return None
+        return self.scenario.reference(self.sim_time_s + self._dt_s, self.trim_u_mps)
 
     def _respond(self, m) -> bytes:
         """HIL_ACTUATOR_CONTROLS answering one HIL_SENSOR."""

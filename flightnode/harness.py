@@ -110,7 +110,7 @@ def fly_inprocess(design: Design, scenario: Scenario, options: RunOptions = RunO
         est = fc.estimate  # the estimate the law uses at this tick
         sh = shadow.estimate() if shadow_alive else _NAN_ESTIMATE
         try:
-            cmd = fc.step(accel, gyro)
+            cmd = fc.step(accel, gyro, scenario.reference((k + 1) / imu_rate, trim_u))
         except FloatingPointError as exc:
             rows = rows[:k]
             log.warning("the flight controller failed at t = %.2f s: %s", t, exc)

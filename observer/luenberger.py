@@ -17,7 +17,7 @@ from aircraft.propulsion import (
     MotorParams, SimplifiedPropeller, omega_for_voltage, simplified_thrust_n, simplified_torque_nm,
 )
 from observer.model import (
-    KINDS, N_BIAS, N_X, N_Z, ObserverPoint, interpolate_point, kinematics, to_body,
+    KINDS, N_BIAS, N_X, N_Z, ObserverPoint, interpolate_point, kinematics, kinematics_list, to_body,
 )
 
 GRID_STEP_MPS = 0.05   # airspeed resolution of the run-time schedule
@@ -65,13 +65,12 @@ class StepMatrices:
     kinematics they contain must give back: ``step_matrices`` derives it.
     """
 
-    M: np.ndarray               # (11, 11 + m + 6 + 14)
-    c: np.ndarray               # (11,)
-    x_trim: np.ndarray          # (8,)
-    u_trim: np.ndarray          # (m,) m = 4 (improved: dE, dA, F, Q) or 3 (baseline)
-    f_wind_trim: np.ndarray     # (3,)
+    M: np.ndarray               # (11, 11 + m + 6 + 14), on the absolute (x, b) and inputs
+    c: np.ndarray               # (11,) the trim's terms
+    h0: np.ndarray              # (3,) f_w* - K_w x*: f_w = h0 + K_w x at the trim surfaces
     K_w: np.ndarray             # (3, 8)
-    D_w: np.ndarray             # (3, 2)
+    D_w_list: list[list[float]]  # (3, 2)
+    surfaces_trim: tuple[float, float]   # dE*, dA*
     airspeed_trim_mps: float
     thrust_offset_n: float
     torque_offset_nm: float
@@ -108,11 +107,21 @@ def step_matrices(p: ObserverPoint, kind: str, cruise: bool) -> StepMatrices:
         Bd - L_f @ P + dt * E3 @ (P - D_force),
         L_f, L_g, -L_f, dt * E3, dt * E8])
     c = L_f @ (f_aero - p.f_trim) - dt * E8 @ kinematics(p.x_trim) - dt * E3 @ f_aero
+    # On absolute states and inputs: M (x - x*, b, u - u*) + c + (x*, 0) = M (x, b, u) + c'.
+    c = c + np.r_[p.x_trim, np.zeros(N_BIAS)] - M[:, :N_X] @ p.x_trim - M[:, N_Z:N_Z + m] @ p.u_trim[:m]
     motor_tau = p.rotor_time_constant_s
-    return StepMatrices(M=M, c=c, x_trim=p.x_trim, u_trim=p.u_trim[:m], f_wind_trim=p.f_wind_trim,
-                        K_w=p.K_w, D_w=p.D_w, airspeed_trim_mps=p.airspeed_trim_mps,
+    return StepMatrices(M=M, c=c, h0=p.f_wind_trim - p.K_w @ p.x_trim, K_w=p.K_w,
+                        D_w_list=p.D_w.tolist(), surfaces_trim=(float(p.u_trim[0]), float(p.u_trim[1])),
+                        airspeed_trim_mps=p.airspeed_trim_mps,
                         thrust_offset_n=p.thrust_offset_n, torque_offset_nm=p.torque_offset_nm,
                         rotor_gain=1.0 - math.exp(-dt / motor_tau))
+
+
+def _rotate(rot: tuple[float, ...], fx: float, fy: float, fz: float) -> tuple[float, float, float]:
+    """(V/V*)^2 R_bw^T f, ``rot`` the non-zero entries of (V/V*)^2 R_bw^T row by row (its
+    (y, z) entry is 0): the wind-axis force f into body axes (``observer.model.to_body``)."""
+    r0, r1, r2, r3, r4, r5, r6, r7 = rot
+    return (r0 * fx + r1 * fy + r2 * fz, r3 * fx + r4 * fy, r5 * fx + r6 * fy + r7 * fz)
 
 
 class LuenbergerObserver:
@@ -143,6 +152,7 @@ class LuenbergerObserver:
         start = points[initial_index]
         self.x = start.x_trim.copy()        # absolute state estimate (paper eq. 32: X^0 = trim)
         self.bias = np.zeros(N_BIAS)
+        self._zl: list[float] = self.x.tolist() + self.bias.tolist()   # (x, b) as floats
         self.omega_radps = float(start.omega_trim_radps)
         self.thrust_n = float(start.u_trim[2])
         self._prev: tuple[float, ...] | None = None
@@ -169,43 +179,47 @@ class LuenbergerObserver:
         law uses at the next sample.
         """
         s = self._step()
-        x = self.x
+        zl = self._zl
         if self.kind == "improved":
-            u_air = max(float(x[0]), 1.0)
+            u_air = max(zl[0], 1.0)
             motor = self._motor
             omega_ss = omega_for_voltage(
                 voltage_v - motor.resistance_ohm * motor.kv_radps_per_v * s.torque_offset_nm,
                 u_air, self._prop, motor)
             thrust = simplified_thrust_n(self.omega_radps, u_air, self._prop) + s.thrust_offset_n
             torque = simplified_torque_nm(self.omega_radps, u_air, self._prop) + s.torque_offset_nm
-            now = (elevator_rad, aileron_rad, thrust, torque)
+            now = [elevator_rad, aileron_rad, thrust, torque]
             # The rotor follows the applied voltage with its own lag (eq. 10-11 dynamics).
             self.omega_radps += (omega_ss - self.omega_radps) * s.rotor_gain
             self.thrust_n = thrust
         else:
-            now = (elevator_rad, aileron_rad, thrust_cmd_n)
+            now = [elevator_rad, aileron_rad, thrust_cmd_n]
             self.thrust_n = thrust_cmd_n
         prev = self._prev if self._prev is not None else now
         self._prev = now
-        dx = x - s.x_trim
-        du = np.array(now) - s.u_trim
-        e0, a0 = s.u_trim[0], s.u_trim[1]
-        # The aerodynamic force of the extended model, surfaces of the period measured (column
-        # 0) and of the coming one (column 1).
-        surfaces = np.array(((prev[0] - e0, now[0] - e0), (prev[1] - a0, now[1] - a0)))
-        wind = (s.f_wind_trim + s.K_w @ dx)[:, None] + s.D_w @ surfaces
-        aero = to_body(x, s.airspeed_trim_mps) @ wind
-        z = s.M @ np.concatenate((dx, self.bias, du, accel_mps2, gyro_radps, aero[:, 0],
-                                  aero[:, 1], kinematics(x))) + s.c
-        self.x = s.x_trim + z[:N_X]
-        self.bias = z[N_X:]
+        xl = zl[:N_X]
+        # The extended model's aerodynamic force (``ObserverPoint.aero_specific_force``), in
+        # floats: with the surfaces of the period measured (seen) and of the coming one (ahead).
+        h0, h1, h2 = (s.h0 + s.K_w @ self.x).tolist()
+        (de0, da0), (de1, da1), (de2, da2) = s.D_w_list
+        e_t, a_t = s.surfaces_trim
+        pe, pa, ne, na = prev[0] - e_t, prev[1] - a_t, now[0] - e_t, now[1] - a_t
+        u, v, w = xl[0], xl[1], xl[2]
+        hyp = math.sqrt(u * u + w * w)
+        speed = math.sqrt(hyp * hyp + v * v)
+        ca, sa, cb, sb = u / hyp, w / hyp, hyp / speed, v / speed
+        k = speed * speed / (s.airspeed_trim_mps * s.airspeed_trim_mps)   # dynamic pressure ratio
+        rot = (k * ca * cb, -k * ca * sb, -k * sa, k * sb, k * cb, k * sa * cb, -k * sa * sb, k * ca)
+        seen = _rotate(rot, h0 + de0 * pe + da0 * pa, h1 + de1 * pe + da1 * pa, h2 + de2 * pe + da2 * pa)
+        ahead = _rotate(rot, h0 + de0 * ne + da0 * na, h1 + de1 * ne + da1 * na, h2 + de2 * ne + da2 * na)
+        z = s.M @ np.array(zl + now + [*accel_mps2, *gyro_radps, *seen, *ahead] + kinematics_list(xl)) + s.c
+        self._zl = z.tolist()
+        self.x, self.bias = z[:N_X], z[N_X:]
         if self._acquiring:
             self._acquiring -= 1
         return self.estimate()
 
     def estimate(self) -> StateEstimate:
-        x = self.x.tolist()
-        return StateEstimate(u_mps=x[0], v_mps=x[1], w_mps=x[2], p_radps=x[3], q_radps=x[4],
-                             r_radps=x[5], phi_rad=x[6], theta_rad=x[7],
-                             gyro_bias_radps=tuple(self.bias.tolist()),
-                             omega_radps=self.omega_radps, thrust_n=self.thrust_n)
+        z = self._zl
+        return StateEstimate(*z[:N_X], gyro_bias_radps=tuple(z[N_X:]), omega_radps=self.omega_radps,
+                             thrust_n=self.thrust_n)

@@ -297,11 +297,16 @@ def to_body(x: np.ndarray, airspeed_trim_mps: float) -> np.ndarray:
 def kinematics(x: np.ndarray) -> np.ndarray:
     """(8,) the gravity and rigid-body kinematic part of x' (paper eq. 1; the forces and
     moments are left out): rows u, v, w, then zeros for p, q, r, then phi', theta'."""
-    u, v, w, p, q, r, phi, theta = x.tolist()
+    return np.array(kinematics_list(x.tolist()))
+
+
+def kinematics_list(x: list[float]) -> list[float]:
+    """``kinematics`` on and to plain floats (the run-time update's form)."""
+    u, v, w, p, q, r, phi, theta = x
     sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
-    return np.array([-G0 * st + r * v - q * w, G0 * sf * ct + p * w - r * u,
-                     G0 * cf * ct + q * u - p * v, 0.0, 0.0, 0.0,
-                     p + (q * sf + r * cf) * st / ct, q * cf - r * sf])
+    return [-G0 * st + r * v - q * w, G0 * sf * ct + p * w - r * u,
+            G0 * cf * ct + q * u - p * v, 0.0, 0.0, 0.0,
+            p + (q * sf + r * cf) * st / ct, q * cf - r * sf]
 
 
 def _kinematics_jacobian(x0: np.ndarray, h: float = 1e-6) -> np.ndarray:
