@@ -7,6 +7,8 @@
   no control: the best any lockstep loop over this link can do;
 * ``ratio_to_floor`` = floor / lockstep (1 = as fast as the bare link);
 * ``inprocess_realtime_factor``: the same world and controller in one process loop;
+* ``harness_realtime_factor``: ``flightnode fly --in-process`` on the level scenario, which
+  also logs the truth of every tick and runs the shadow observer (the comparison of the two);
 * ``peak_rss_mb``: peak resident memory of each process.
 """
 
@@ -164,7 +166,8 @@ def _inprocess(duration_s: float) -> None:
         cmd = ctl.step(accel, gyro)
         world.apply(world.controls_to_actuators((cmd.delta_left_rad / emax, cmd.delta_right_rad / emax,
                                                  cmd.voltage_v / vb)))
-        world.plant.truth()  # what the plant process records each tick
+        if world.is_slow_tick():  # the truth the plant process sends (GPS, HIL_STATE_QUATERNION)
+            world.plant.truth()
         world.advance()
     wall = time.perf_counter() - start
     print("RESULT " + json.dumps({"inprocess_realtime_factor": duration_s / wall,
@@ -177,6 +180,27 @@ def inprocess(duration_s: float) -> dict:
     return _result(out.stdout, "in-process run" + out.stderr)
 
 
+def _harness(duration_s: float) -> None:
+    """Child: ``fly_inprocess`` (truth logged every tick, shadow observer) over level flight."""
+    import dataclasses
+
+    from aircraft.airframe import load_airframe
+    from controller.design import DesignOptions, build_design
+    from controller.scenarios import SCENARIOS
+    from flightnode.harness import fly_inprocess
+
+    design = build_design(load_airframe("wing"), DesignOptions())
+    log = fly_inprocess(design, dataclasses.replace(SCENARIOS["level"], duration_s=duration_s))
+    print("RESULT " + json.dumps({"harness_realtime_factor": log.sim_time_s / log.wall_time_s}),
+          flush=True)
+
+
+def harness(duration_s: float) -> dict:
+    out = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--harness", str(duration_s)],
+                         cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=600)
+    return _result(out.stdout, "harness run" + out.stderr)
+
+
 def run(duration_s: float, repeat: int = 3) -> dict:
     """All figures; the lockstep loop is run ``repeat`` times (this VM is noisy) and its median kept."""
     runs = sorted((lockstep(duration_s) for _ in range(max(1, repeat))), key=lambda r: r["realtime_factor"])
@@ -184,6 +208,7 @@ def run(duration_s: float, repeat: int = 3) -> dict:
     fl = floor(duration_s, SPIN_S)
     fb = floor(duration_s, 0.0)
     ip = inprocess(duration_s)
+    hs = harness(duration_s)
     return {
         "duration_s": duration_s,
         "imu_rate_hz": IMU_RATE_HZ,
@@ -196,6 +221,7 @@ def run(duration_s: float, repeat: int = 3) -> dict:
         "floor_blocking_realtime_factor": fb["floor_realtime_factor"],
         "floor_blocking_round_trip_us": fb["floor_round_trip_us"],
         "inprocess_realtime_factor": ip["inprocess_realtime_factor"],
+        "harness_realtime_factor": hs["harness_realtime_factor"],
         "peak_rss_mb": {"plant": ls["plant_rss_mb"], "node": ls["node_rss_mb"],
                         "inprocess": ip["inprocess_rss_mb"], **{f"floor_{k}": v for k, v in fl["floor_rss_mb"].items()}},
     }
@@ -208,6 +234,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--repeat", type=int, default=3, help="lockstep runs, median reported (default 3)")
     p.add_argument("--echo", type=int, help=argparse.SUPPRESS)
     p.add_argument("--inprocess", type=float, help=argparse.SUPPRESS)
+    p.add_argument("--harness", type=float, help=argparse.SUPPRESS)
     p.add_argument("--spin", type=float, default=SPIN_S, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.echo is not None:
@@ -215,6 +242,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.inprocess is not None:
         _inprocess(args.inprocess)
+        return 0
+    if args.harness is not None:
+        _harness(args.harness)
         return 0
     r = run(args.duration, args.repeat)
     if args.json:
@@ -230,6 +260,8 @@ def main(argv: list[str] | None = None) -> int:
           f"({r['floor_blocking_round_trip_us']:.0f} us per round trip)")
     print(f"ratio floor / lockstep: {r['ratio_to_floor']:.2f} (target <= 2)")
     print(f"in-process plant + controller: {r['inprocess_realtime_factor']:.1f}x real time (target >= 50x)")
+    print(f"  flightnode fly --in-process (truth logged, shadow observer): "
+          f"{r['harness_realtime_factor']:.1f}x real time")
     print("peak RSS: " + ", ".join(f"{k} {v:.0f} MB" for k, v in rss.items()))
     return 0
 

@@ -352,6 +352,9 @@ class PlantProcess:
         self.mav = new_mavlink(PLANT_SYSTEM_ID, PLANT_COMPONENT_ID)
         self.parser = FrameParser(options.node_system_id, name="plant HIL link")
         self.conn: HilConnection | None = None
+        # The truth of every tick, kept only for a record (a session without one would grow
+        # by 15,000 rows a minute).
+        self._recording = options.record is not None
         self.rows: list[tuple] = []
         self.last_good: Actuators | None = None   # None until the first good command
         self.disarmed_ticks = 0
@@ -451,22 +454,24 @@ class PlantProcess:
         w = self.world
         w.apply(FAILSAFE)
         try:
-            self.rows.append(_truth_row(w.plant.truth()) + (0.0, 0.0, 0.0, 0.0))
+            if self._recording:
+                self.rows.append(_truth_row(w.plant.truth()) + (0.0, 0.0, 0.0, 0.0))
             w.advance()
         except Exception:  # the plant itself may be what failed; the failsafe is still applied
             log.exception("plant: physics step under failsafe failed")
 
     # --- one tick's outgoing frames
-    def _send_tick(self) -> TruthSample:
+    def _send_tick(self) -> TruthSample | None:
         """Send this tick's frames: HIL_SENSOR first (the node answers it at once), then GPS
-        and truth, packed and sent while the node computes; the truth at this tick."""
+        and truth, packed and sent while the node computes; the truth at this tick, or None on
+        a tick that needs none (IMU only, no record)."""
         w, conn, mav = self.world, self.conn, self.mav
         t_usec = w.time_usec
         accel, gyro = w.imu_sample()
         if not w.is_slow_tick():
             conn.send(pack_hil_sensor(mav, t_usec, accel[0], accel[1], accel[2], gyro[0], gyro[1],
                                       gyro[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, IMU_ONLY, 0))
-            truth = w.plant.truth()  # for the record, while the node computes
+            truth = w.plant.truth() if self._recording else None  # while the node computes
             w.draw_imu_error()
             return truth
         # baro and mag from the few states they need; the whole truth once HIL_SENSOR is out
@@ -529,12 +534,12 @@ class PlantProcess:
         timeout_s = self.options.timeout_s
         wait_messages = SpinWait(self.options.spin_s)
         end_tick = self._end_tick()
-        rows = self.rows
+        rows, recording = self.rows, self._recording
         status_due = self._status_clock()
         while w.tick < end_tick:
             tick_usec = w.time_usec
             truth = self._send_tick()
-            row = _truth_row(truth)  # built while the node computes
+            row = _truth_row(truth) if truth is not None and recording else None  # while the node computes
             deadline = time.monotonic() + timeout_s
             answered = False
             while not answered:
@@ -555,8 +560,9 @@ class PlantProcess:
                             answered = True
             act = self.last_good if self.last_good is not None else FAILSAFE
             w.apply(act)
-            rows.append(row + (act.delta_left_rad, act.delta_right_rad, act.voltage_v,
-                               float(self.last_good is not None)))
+            if row is not None:
+                rows.append(row + (act.delta_left_rad, act.delta_right_rad, act.voltage_v,
+                                   float(self.last_good is not None)))
             w.advance()
             if status_due is not None:
                 status_due = self._maybe_status(status_due, truth, 0.0)
@@ -603,8 +609,9 @@ class PlantProcess:
                                 "(achieved %.1fx): the host cannot keep up", lag_s, speed, achieved)
             act = self.last_good if self.last_good is not None else FAILSAFE
             w.apply(act)
-            self.rows.append(_truth_row(truth) + (act.delta_left_rad, act.delta_right_rad,
-                                                  act.voltage_v, float(self.last_good is not None)))
+            if self._recording:
+                self.rows.append(_truth_row(truth) + (act.delta_left_rad, act.delta_right_rad,
+                                                      act.voltage_v, float(self.last_good is not None)))
             w.advance()
             if status_due is not None:
                 status_due = self._maybe_status(status_due, truth, lag_s)
@@ -616,10 +623,11 @@ class PlantProcess:
     def _status_clock(self) -> float | None:
         return None if self._status is None or self.options.status_interval_s is None else time.monotonic()
 
-    def _maybe_status(self, due: float, truth: TruthSample, lag_s: float) -> float:
+    def _maybe_status(self, due: float, truth: TruthSample | None, lag_s: float) -> float:
         now = time.monotonic()
         if now < due:
             return due
+        truth = truth if truth is not None else self.world.plant.truth()
         self._status(json.dumps({"t_s": round(truth.time_s, 3), "airspeed_mps": round(truth.airspeed_mps, 2),
                                  "altitude_m": round(truth.altitude_m, 2), "lag_s": round(lag_s, 3),
                                  "rejected": self.parser.stats.rejected}))

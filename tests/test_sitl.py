@@ -438,3 +438,16 @@ def test_fly_stopped_mid_flight_leaves_no_process():
     rc, out, err = finish(p, 20)
     assert rc == 3 and "stopped by SIGTERM" in err
     assert all(not Path(f"/proc/{c}").exists() for c in children)
+
+
+def test_bench_reports_every_figure_as_json():
+    """The benchmark's output, not its speed (speed is measured, never asserted in a test)."""
+    out = subprocess.run(CLI + ["bench", "--duration", "2", "--repeat", "1", "--json"], cwd=ROOT,
+                         env=ENV, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    r = json.loads(out.stdout)
+    for key in ("realtime_factor", "floor_realtime_factor", "ratio_to_floor",
+                "inprocess_realtime_factor", "harness_realtime_factor"):
+        assert r[key] > 0.0
+    assert r["ratio_to_floor"] == pytest.approx(r["floor_realtime_factor"] / r["realtime_factor"])
+    assert {"plant", "node", "inprocess"} <= set(r["peak_rss_mb"])
