@@ -127,8 +127,13 @@ def cmd_plant(args: argparse.Namespace) -> int:
     _say(f"plant: {result.sim_time_s:.2f} s simulated in {result.wall_time_s:.2f} s "
          f"({result.realtime_factor:.1f}x real time); HIL link: {stats}")
     if args.speed is not None and result.max_lag_s > 0.05 * args.speed:
-        _say(f"plant: could not keep up with {args.speed:g}x real time: up to {result.max_lag_s:.2f} s "
-             f"of simulated time behind (achieved {result.realtime_factor:.1f}x)", sys.stderr)
+        # A pace held on the whole with a moment behind (a slow tick) is not a host too slow.
+        if result.realtime_factor < 0.95 * args.speed:
+            _say(f"plant: could not keep up with {args.speed:g}x real time: up to {result.max_lag_s:.2f} s "
+                 f"of simulated time behind (achieved {result.realtime_factor:.1f}x)", sys.stderr)
+        else:
+            _say(f"plant: kept the {args.speed:g}x pace, at worst {result.max_lag_s:.2f} s of simulated "
+                 "time behind for a moment")
     if args.json:
         _say("RESULT " + json.dumps(result.as_dict()))
     return result.exit_code
