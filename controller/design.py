@@ -75,7 +75,7 @@ class DesignOptions:
     integrator_poles: tuple[float, ...] = (-0.8, -0.9, -1.1)   # 1/s, one per output u, phi, gamma
     observer_poles: tuple[float, ...] = PAPER_OBSERVER_POLES   # 1/s, paper eq. 48, acquisition
     # The observer's gain after the acquisition: "kalman" (cruise gain for turbulence, see
-    # observer.luenberger) or "poles" (the paper's placement throughout, for comparison).
+    # observer.model) or "poles" (the paper's placement throughout, for comparison).
     observer_gain: str = "kalman"
     acquisition_s: float = 2.0                  # the warm-up: trim commands, acquisition gain
     design_turbulence: str = "moderate"         # the gusts the cruise gain is designed for

@@ -22,6 +22,7 @@ climb slope, and the clip is reported in the command.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -64,16 +65,23 @@ class Command(NamedTuple):
 class _LawPoint:
     """U = U* - K (X^ - X*) + G (R - Y*) - K_i z = u0 + M (X^, R, z), the trims folded into u0."""
 
-    u0: np.ndarray       # (3,) U* + K X* - G Y*
+    x_trim: np.ndarray   # (8,)
+    y_trim: np.ndarray   # (3,)
+    u_trim: np.ndarray   # (3,) dE*, dA*, F*
     M: np.ndarray        # (3, 14) = [-K, G, -K_i], acting on (X^, R, z)
+
+    @property
+    def u0(self) -> np.ndarray:
+        """(3,) U* + K X* - G Y*."""
+        return self.u_trim - self.M[:, :8] @ self.x_trim - self.M[:, 8:11] @ self.y_trim
 
 
 def _law_point(p: PointDesign) -> _LawPoint:
     t = p.model.trim
-    x = np.array([t.u_mps, t.v_mps, t.w_mps, 0.0, 0.0, 0.0, t.phi_rad, t.theta_rad])
-    y = np.array([t.u_mps, t.phi_rad, t.theta_rad - t.alpha_rad])
-    u = np.array([t.elevator_rad, t.aileron_rad, t.thrust_n])
-    return _LawPoint(u0=u + p.K @ x - p.G @ y, M=np.hstack([-p.K, p.G, -p.K_i]))
+    return _LawPoint(x_trim=np.array([t.u_mps, t.v_mps, t.w_mps, 0.0, 0.0, 0.0, t.phi_rad, t.theta_rad]),
+                     y_trim=np.array([t.u_mps, t.phi_rad, t.theta_rad - t.alpha_rad]),
+                     u_trim=np.array([t.elevator_rad, t.aileron_rad, t.thrust_n]),
+                     M=np.hstack([-p.K, p.G, -p.K_i]))
 
 
 @dataclass(frozen=True)
@@ -158,21 +166,25 @@ class UPhiGammaLaw:
         self._steps = (rates.u_mps2 * self.dt_s, rates.phi_radps * self.dt_s,
                        rates.gamma_radps * self.dt_s)
 
-    def _point(self, airspeed_mps: float) -> tuple[_LawPoint, PointDesign]:
-        """The law at the grid airspeed nearest ``airspeed_mps``, with its nearest schedule
+    def _point(self, airspeed_mps: float) -> tuple[np.ndarray, np.ndarray, PointDesign]:
+        """(u0, M) at the grid airspeed nearest ``airspeed_mps``, with the nearest schedule
         point (for the propeller offsets)."""
-        i = int(round((airspeed_mps - self._grid_lo) / GRID_STEP_MPS))
+        k = (airspeed_mps - self._grid_lo) / GRID_STEP_MPS
+        i = int(round(k)) if math.isfinite(k) else 0
         return self._grid[min(max(i, 0), len(self._grid) - 1)]
 
-    def _interpolated(self, points: list[_LawPoint], sigma: float) -> tuple[_LawPoint, PointDesign]:
+    def _interpolated(self, points: list[_LawPoint], sigma: float
+                      ) -> tuple[np.ndarray, np.ndarray, PointDesign]:
+        """(u0, M, nearest schedule point) at ``sigma``: trims and gains interpolated apart,
+        then folded (folding first would put w (1 - w) dK dX* into the command)."""
         if len(points) == 1:
-            return points[0], self._design_points[0]
+            return points[0].u0, points[0].M, self._design_points[0]
         i = int(np.clip(np.searchsorted(self._speeds, sigma) - 1, 0, len(points) - 2))
         w = (sigma - self._speeds[i]) / (self._speeds[i + 1] - self._speeds[i])
         a, b = points[i], points[i + 1]
         mixed = _LawPoint(**{n: (1 - w) * getattr(a, n) + w * getattr(b, n)
                              for n in _LawPoint.__dataclass_fields__})
-        return mixed, self._design_points[i if w < 0.5 else i + 1]
+        return mixed.u0, mixed.M, self._design_points[i if w < 0.5 else i + 1]
 
     def gamma_limit_rad(self, airspeed_mps: float, ref: Reference) -> float:
         """The tighter of the stall protection (eq. 25) and the thrust-limited climb."""
@@ -194,7 +206,7 @@ class UPhiGammaLaw:
         """The command for the coming period from the estimate and the reference. It changes
         nothing until ``advance``: calling it again (another reference) gives a fresh command."""
         af = self.design.airframe
-        lp, dp = self._point(est.u_mps)
+        u0, M, dp = self._point(est.u_mps)
         limit = self.gamma_limit_rad(est.u_mps, ref)
         gamma_ref = min(ref.gamma_rad, limit)
         # gamma from the full kinematics (eq. 12 in a bank and with sideslip); u and phi direct.
@@ -204,7 +216,7 @@ class UPhiGammaLaw:
         v[:8] = est[:8]
         v[8:11] = r
         v[11:] = self.z
-        de, da, thrust = (lp.u0 + lp.M @ v).tolist()
+        de, da, thrust = (u0 + M @ v).tolist()
         u_air = max(est.u_mps, 1.0)
         thrust = max(thrust, 0.0)
         _, voltage = voltage_for_thrust_v(self.design, dp.observer.thrust_offset_n,

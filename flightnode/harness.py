@@ -18,7 +18,7 @@ from aircraft.plant import WingPlant
 from controller.design import Design
 from controller.flight_controller import FlightController, design_observer, diverged, shadow_kind
 from controller.scenarios import Scenario
-from observer.luenberger import StateEstimate
+from observer.luenberger import NAN_ESTIMATE
 from sitl.sensors import ImuModel, ImuSpec
 
 log = logging.getLogger(__name__)
@@ -32,10 +32,6 @@ CSV_COLUMNS = (
        "u_est_shadow", "phi_est_shadow", "theta_est_shadow", "w_est_shadow", "gamma_est",
        "accel_x", "accel_y", "accel_z", "gyro_x", "gyro_y", "gyro_z")
 )
-
-
-_NAN_ESTIMATE = StateEstimate(*(math.nan,) * 8, gyro_bias_radps=(math.nan,) * 3,
-                              omega_radps=math.nan, thrust_n=math.nan)
 
 
 @dataclass(frozen=True)
@@ -108,7 +104,7 @@ def fly_inprocess(design: Design, scenario: Scenario, options: RunOptions = RunO
         truth = plant.truth()
         accel, gyro = imu.sample(*plant.imu_truth())
         est = fc.estimate  # the estimate the law uses at this tick
-        sh = shadow.estimate() if shadow_alive else _NAN_ESTIMATE
+        sh = shadow.estimate() if shadow_alive else NAN_ESTIMATE
         try:
             cmd = fc.step(accel, gyro, scenario.reference((k + 1) / imu_rate, trim_u))
         except FloatingPointError as exc:

@@ -9,7 +9,7 @@ steady u^ - u of each run against two predictions from the design model:
 
 * b_x / X_u, X_u the drag derivative of C_f plus the propeller's thrust slope at constant
   voltage (the issue's single-state argument);
-* the observer's own steady state (``observer.luenberger.dc_sensitivity``), in which the
+* the observer's own steady state (``observer.model.dc_sensitivity``), in which the
   attitude and w estimates take a share of the error, so that u^ errs by less.
 """
 
@@ -57,7 +57,8 @@ def probe_slope_per_s(design: Design, h_mps: float = 0.1) -> float:
 def run_sensitivity(design: Design, seed: int = 0, observer: str = "improved") -> dict:
     """Rows of (what, value, steady u^ - u, predicted) for both sweeps."""
     single_state = 1.0 / probe_slope_per_s(design)   # d u^ / d b_x, s
-    gain = float(dc_sensitivity(design.nominal.observer, observer, cruise=True)[0, 0])
+    cruise = design.options.observer_gain == "kalman"
+    gain = float(dc_sensitivity(design.nominal.observer, observer, cruise=cruise)[0, 0])
     base = RunOptions(observer=observer, seed=seed, accel_bias_mps2=(0.0, 0.0, 0.0))
     zero = _steady_u_error(design, base)
     rows = [{"what": "accel x bias (m/s^2)", "value": b,

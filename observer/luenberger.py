@@ -54,18 +54,24 @@ class StateEstimate(NamedTuple):
         return math.asin(max(-1.0, min(1.0, climb / max(self.airspeed_mps, 1e-3))))
 
 
+NAN_ESTIMATE = StateEstimate(*(math.nan,) * N_X, gyro_bias_radps=(math.nan,) * N_BIAS,
+                             omega_radps=math.nan, thrust_n=math.nan)
+"""What a diverged observer's estimate is logged as."""
+
+
 @dataclass(frozen=True)
 class StepMatrices:
     """One observer update packed into a single product, at one schedule point.
 
-    z_{k+1} = M v + c with v = (z, du, accel, gyro, a_seen, a_next, kin(x)): z = (x - x*, b),
-    du the inputs for the coming period, a_seen and a_next the extended model's aerodynamic
-    force with the surfaces of the period measured and of the coming one, kin(x) the exact
-    kinematics (``kinematics``). M holds Ad, Bd, the gain and what the linear force and
-    kinematics they contain must give back: ``step_matrices`` derives it.
+    (x, b)_{k+1} = M v + c with v = (x, b, u, u_s, accel, gyro, a_seen, a_next, kin(x)), all
+    absolute (the trims are folded into c): u the inputs for the coming period, u_s the
+    propulsion of the period measured, a_seen and a_next the extended model's aerodynamic force
+    with the surfaces of the period measured and of the coming one, kin(x) the exact kinematics
+    (``kinematics``). M holds Ad, Bd, the gain and what the linear force and kinematics they
+    contain must give back: ``step_matrices`` derives it.
     """
 
-    M: np.ndarray               # (11, 11 + m + 6 + 14), on the absolute (x, b) and inputs
+    M: np.ndarray               # (11, 11 + 2 m - 2 + 6 + 14)
     c: np.ndarray               # (11,) the trim's terms
     h0: np.ndarray              # (3,) f_w* - K_w x*: f_w = h0 + K_w x at the trim surfaces
     K_w: np.ndarray             # (3, 8)
@@ -81,9 +87,12 @@ def step_matrices(p: ObserverPoint, kind: str, cruise: bool) -> StepMatrices:
     """The packed update of an observer of ``kind`` at point ``p`` (see ``StepMatrices``).
 
     With L = (L_f, L_g) on the accelerometer and gyro rows, E3 and E8 the embeddings of the
-    velocity rows and of the 8 states, P the propulsive columns of the force's D:
-    z+ = Ad z + Bd du + L_f (accel - f* - (a_seen - f_a* + P du)) + L_g (gyro - p - b)
-         + T E8 (kin(x) - kin* - J_kin dx) + T E3 (a_next - f_a* + P du - C_f dx - D du).
+    velocity rows and of the 8 states, P the propulsive columns of the force's D, du_s the
+    propulsion of the period measured (improved: the rotor as it is now; baseline: the
+    previous thrust command), z = (x - x*, b):
+    z+ = Ad z + Bd du + L_f (accel - f* - (a_seen - f_a* + P du_s)) + L_g (gyro - p - b)
+         + T E8 (kin(x) - kin* - J_kin dx) + T E3 (a_next - f_a* + P du - C_f dx - D du),
+    then written on the absolute x, b and inputs.
     """
     improved = kind == "improved"
     Bd, D = (p.Bd_prop, p.D_prop) if improved else (p.Bd_lin, p.D_lin)
@@ -104,11 +113,14 @@ def step_matrices(p: ObserverPoint, kind: str, cruise: bool) -> StepMatrices:
     f_aero = to_body(p.x_trim, p.airspeed_trim_mps) @ p.f_wind_trim
     M = np.hstack([
         p.Ad - L_g @ S - dt * E8 @ J - dt * E3 @ C_f,
-        Bd - L_f @ P + dt * E3 @ (P - D_force),
+        Bd + dt * E3 @ (P - D_force),
+        -L_f @ P[:, 2:],
         L_f, L_g, -L_f, dt * E3, dt * E8])
     c = L_f @ (f_aero - p.f_trim) - dt * E8 @ kinematics(p.x_trim) - dt * E3 @ f_aero
     # On absolute states and inputs: M (x - x*, b, u - u*) + c + (x*, 0) = M (x, b, u) + c'.
-    c = c + np.r_[p.x_trim, np.zeros(N_BIAS)] - M[:, :N_X] @ p.x_trim - M[:, N_Z:N_Z + m] @ p.u_trim[:m]
+    u_trim = p.u_trim[:m]
+    c = (c + np.r_[p.x_trim, np.zeros(N_BIAS)] - M[:, :N_X] @ p.x_trim - M[:, N_Z:N_Z + m] @ u_trim
+         - M[:, N_Z + m:N_Z + 2 * m - 2] @ u_trim[2:])
     motor_tau = p.rotor_time_constant_s
     return StepMatrices(M=M, c=c, h0=p.f_wind_trim - p.K_w @ p.x_trim, K_w=p.K_w,
                         D_w_list=p.D_w.tolist(), surfaces_trim=(float(p.u_trim[0]), float(p.u_trim[1])),
@@ -146,26 +158,22 @@ class LuenbergerObserver:
         grid = [interpolate_point(speeds, points, self._lo + i * GRID_STEP_MPS) for i in range(n)]
         self._grid = {phase: [step_matrices(p, kind, phase and cruise_gain) for p in grid]
                       for phase in (False, True)}
-        self._cruise_gain = cruise_gain
         self._prop = prop
         self._motor = motor
         start = points[initial_index]
-        self.x = start.x_trim.copy()        # absolute state estimate (paper eq. 32: X^0 = trim)
+        # The estimate (read it; the update works on _zl): X^0 = trim (paper eq. 32).
+        self.x = start.x_trim.copy()
         self.bias = np.zeros(N_BIAS)
         self._zl: list[float] = self.x.tolist() + self.bias.tolist()   # (x, b) as floats
         self.omega_radps = float(start.omega_trim_radps)
         self.thrust_n = float(start.u_trim[2])
         self._prev: tuple[float, ...] | None = None
 
-    @property
-    def cruising(self) -> bool:
-        """True once the acquisition phase is over and the cruise gain is in use."""
-        return self._acquiring == 0 and self._cruise_gain
-
     def _step(self) -> StepMatrices:
         """The update's matrices at the grid airspeed nearest the estimate."""
         steps = self._grid[self._acquiring == 0]
-        i = int(round((float(self.x[0]) - self._lo) / GRID_STEP_MPS))
+        k = (self._zl[0] - self._lo) / GRID_STEP_MPS
+        i = int(round(k)) if math.isfinite(k) else 0   # a diverged estimate is the caller's to see
         return steps[min(max(i, 0), len(steps) - 1)]
 
     def update(self, accel_mps2: np.ndarray, gyro_radps: np.ndarray, elevator_rad: float,
@@ -205,14 +213,18 @@ class LuenbergerObserver:
         e_t, a_t = s.surfaces_trim
         pe, pa, ne, na = prev[0] - e_t, prev[1] - a_t, now[0] - e_t, now[1] - a_t
         u, v, w = xl[0], xl[1], xl[2]
-        hyp = math.sqrt(u * u + w * w)
+        hyp = max(math.sqrt(u * u + w * w), 1e-6)   # no air-relative speed: no rotation
         speed = math.sqrt(hyp * hyp + v * v)
         ca, sa, cb, sb = u / hyp, w / hyp, hyp / speed, v / speed
         k = speed * speed / (s.airspeed_trim_mps * s.airspeed_trim_mps)   # dynamic pressure ratio
         rot = (k * ca * cb, -k * ca * sb, -k * sa, k * sb, k * cb, k * sa * cb, -k * sa * sb, k * ca)
         seen = _rotate(rot, h0 + de0 * pe + da0 * pa, h1 + de1 * pe + da1 * pa, h2 + de2 * pe + da2 * pa)
         ahead = _rotate(rot, h0 + de0 * ne + da0 * na, h1 + de1 * ne + da1 * na, h2 + de2 * ne + da2 * na)
-        z = s.M @ np.array(zl + now + [*accel_mps2, *gyro_radps, *seen, *ahead] + kinematics_list(xl)) + s.c
+        # The propulsion of the period measured: the improved observer's rotor as it is now, the
+        # baseline's thrust command of the previous period.
+        measured = now[2:] if self.kind == "improved" else prev[2:]
+        z = s.M @ np.array(zl + now + measured + [*accel_mps2, *gyro_radps, *seen, *ahead]
+                           + kinematics_list(xl)) + s.c
         self._zl = z.tolist()
         self.x, self.bias = z[:N_X], z[N_X:]
         if self._acquiring:

@@ -54,7 +54,8 @@ m/s^2 of f_z. The moments stay linear.
 Both observers are discrete at the IMU rate, by the exact zero-order-hold discretisation
 (``zoh``). The matrices are scheduled on airspeed (see ``controller.design``): each schedule
 point holds its own trim, discrete model and gains; the run-time observer
-(``observer.luenberger``) interpolates between the two neighbours of its airspeed estimate.
+(``observer.luenberger``) interpolates them between neighbours on a 0.05 m/s grid at start-up
+and takes the grid point nearest its airspeed estimate.
 """
 
 from __future__ import annotations

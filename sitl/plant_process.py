@@ -205,7 +205,7 @@ class SimWorld:
         return int(round(self.tick * self.usec_per_tick))
 
     def is_slow_tick(self) -> bool:
-        """Whether this tick samples baro, mag, GPS or truth (which need ``plant.truth()``)."""
+        """Whether this tick samples baro and mag (from attitude and altitude), GPS or truth."""
         return self.tick % self._slow_every == 0
 
     def imu_sample(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:

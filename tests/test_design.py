@@ -67,8 +67,13 @@ def test_cruise_gain_follows_the_gyros_and_corrects_attitude_slowly(design, kind
         assert np.max(np.abs(np.linalg.eigvals(closed))) < 1.0
         L = point.gain(kind, cruise=True)
         assert np.all(np.diag(L[3:6, 3:6]) > 0.95)
-        attitude = sorted(-point.poles(kind, cruise=True).real)
-        assert attitude[1] < 0.2   # the slowest corrected modes (1/s), after the r-gyro bias's
+        values, vectors = np.linalg.eig(closed)
+        rates = -np.log(np.abs(values)) / point.dt_s
+        # The slowest modes are the attitude's (phi, theta) and the biases': none within a second.
+        slow = np.argsort(rates)[:5]
+        assert np.all(rates[slow] < 0.2)
+        weight = np.abs(vectors[:, slow])
+        assert np.all(weight[[6, 7, 8, 9, 10]].sum(axis=0) > weight[:6].sum(axis=0))
 
 
 def test_dc_sensitivity_of_the_airspeed_probe(design):

@@ -64,7 +64,7 @@ def test_gusts_stays_stable_and_the_propeller_probe_holds_in_turbulence(gusts_re
     assert _failed(gusts_report) == []
     est = gusts_report["estimation"]
     assert est["improved"]["u_rms_mps"] < 0.25
-    assert est["baseline"]["u_rms_mps"] > 3 * est["improved"]["u_rms_mps"]
+    assert est["baseline"]["u_rms_mps"] > max(1.0, 3 * est["improved"]["u_rms_mps"])
 
 
 def test_the_paper_gain_throughout_does_not_fly_in_turbulence(wing):
