@@ -653,10 +653,16 @@ def test_send_after_poll_is_whole_or_bounded():
     # after a poll the socket is non-blocking: a send larger than the buffers must still go out
     # whole while the peer reads, and time out (not return short) while it does not
     listener = socket.create_server(("127.0.0.1", 0))
-    raw = socket.create_connection(listener.getsockname())
-    plant = HilConnection(listener.accept()[0], send_timeout_s=0.3)
+    # Fixed small buffers: Linux grows loopback buffers to several MB after a big transfer,
+    # which would let the second send fit with nobody reading.
+    raw = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    raw.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 16)
+    raw.connect(listener.getsockname())
+    accepted = listener.accept()[0]
+    accepted.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 16)
+    plant = HilConnection(accepted, send_timeout_s=0.3)
     listener.close()
-    big = bytes(range(256)) * 40_000  # 10 MB, beyond any socket buffer
+    big = bytes(range(256)) * 40_000  # 10 MB, beyond these socket buffers
     got = bytearray()
 
     def read_all() -> None:
