@@ -82,12 +82,47 @@ def parse_endpoint(text: str) -> Endpoint:
     return Endpoint(scheme, host, port)
 
 
-class HilConnection:
+class _SocketOwner:
+    """A socket and its lifetime, shared by the HIL connection, the HIL server and the GCS
+    endpoint: closed at most once, a context manager; used after close, PeerClosed."""
+
+    _closed_text: str   # what PeerClosed says once closed
+
+    def __init__(self, sock: socket.socket) -> None:
+        self._sock: socket.socket | None = sock
+
+    def _live_socket(self) -> socket.socket:
+        if self._sock is None:
+            raise PeerClosed(self._closed_text)
+        return self._sock
+
+    def fileno(self) -> int:
+        return self._live_socket().fileno()
+
+    @property
+    def closed(self) -> bool:
+        return self._sock is None
+
+    def close(self) -> None:
+        if self._sock is not None:
+            self._sock.close()
+            self._sock = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class HilConnection(_SocketOwner):
     """One TCP connection of the HIL link (either side), with TCP_NODELAY.
 
     Use one :class:`FrameParser` per connection.  Messages read by :meth:`wait_for` that did
     not match are queued and returned first by the next :meth:`recv_messages`/:meth:`poll`.
     """
+
+    _closed_text = "HIL connection already closed here"
 
     def __init__(
         self,
@@ -96,7 +131,7 @@ class HilConnection:
         recv_buffer_bytes: int = DEFAULT_RECV_BUFFER_BYTES,
         send_timeout_s: float = 5.0,
     ) -> None:
-        self._sock = sock
+        super().__init__(sock)
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self._buf = bytearray(recv_buffer_bytes)
         self._view = memoryview(self._buf)
@@ -104,7 +139,6 @@ class HilConnection:
         self._timeout: object = _UNSET
         self._queue: collections.deque[MAVLinkMessage] = collections.deque()
         self.dropped_from_queue = 0
-        self._closed = False
         self.peer = _address_text(sock.getpeername())
         self.local = _address_text(sock.getsockname())
 
@@ -227,39 +261,17 @@ class HilConnection:
             self.dropped_from_queue += excess
             log.warning("HIL link %s: queue full, dropped %d oldest messages", self.peer, excess)
 
-    def _live_socket(self) -> socket.socket:
-        if self._closed:
-            raise PeerClosed("HIL connection already closed here")
-        return self._sock
-
-    # --- lifetime
-    def fileno(self) -> int:
-        return self._sock.fileno()
-
-    @property
-    def closed(self) -> bool:
-        return self._closed
-
-    def close(self) -> None:
-        if self._closed:
-            return
-        self._closed = True
-        self._sock.close()
-
-    def __enter__(self) -> HilConnection:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
 
-class HilServer:
+class HilServer(_SocketOwner):
     """Plant side of the HIL link: listens on TCP host:port (PX4's simulator port 4560).
 
     ``port=0`` picks a free port (see :attr:`address`).  After a successful :meth:`accept` the
     listening socket is closed unless ``keep_listening``: one flight node per link, and no
     bound port left behind.
     """
+
+    _closed_text = "HIL server already closed"
 
     def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_HIL_PORT, backlog: int = 1) -> None:
         family, _, _, _, addr = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)[0]
@@ -272,18 +284,17 @@ class HilServer:
         except BaseException:
             sock.close()
             raise
-        self._sock: socket.socket | None = sock
+        super().__init__(sock)
         bound = sock.getsockname()
         self.address: tuple[str, int] = (bound[0], bound[1])
         log.info("HIL server listening on tcp:%s", _address_text(bound))
 
     def accept(self, timeout_s: float, *, keep_listening: bool = False) -> HilConnection:
         """Wait for the flight node to connect; LinkTimeout after ``timeout_s``."""
-        if self._sock is None:
-            raise PeerClosed("HIL server already closed")
-        self._sock.settimeout(timeout_s)
+        listening = self._live_socket()
+        listening.settimeout(timeout_s)
         try:
-            conn, _ = self._sock.accept()
+            conn, _ = listening.accept()
         except (socket.timeout, BlockingIOError) as exc:
             raise LinkTimeout(f"a flight node to connect to tcp:{_address_text(self.address)}", timeout_s) from exc
         try:
@@ -296,20 +307,6 @@ class HilServer:
             self.close()
         return connection
 
-    @property
-    def closed(self) -> bool:
-        return self._sock is None
-
-    def close(self) -> None:
-        if self._sock is not None:
-            self._sock.close()
-            self._sock = None
-
-    def __enter__(self) -> HilServer:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
 
 def connect_with_retry(
@@ -348,7 +345,7 @@ def connect_with_retry(
         time.sleep(max(0.0, min(retry_interval_s, timeout_s - (time.monotonic() - start_s))))
 
 
-class UdpEndpoint:
+class UdpEndpoint(_SocketOwner):
     """Ground-station link: a UDP socket bound to ``bind_host`` (loopback, ephemeral port by
     default) sending to ``remote`` (QGroundControl listens on 14550).
 
@@ -356,6 +353,8 @@ class UdpEndpoint:
     QGroundControl expects when it talks first.  Each datagram holds whole frames, so a frame
     left incomplete at the end of a datagram is dropped and counted as bad data.
     """
+
+    _closed_text = "UDP endpoint already closed"
 
     def __init__(
         self,
@@ -375,7 +374,7 @@ class UdpEndpoint:
         except BaseException:
             sock.close()
             raise
-        self._sock: socket.socket | None = sock
+        super().__init__(sock)
         bound = sock.getsockname()
         self.local_address: tuple[str, int] = (bound[0], bound[1])
         self.remote_address: tuple[str, int] = (remote_host, remote_port)
@@ -416,24 +415,6 @@ class UdpEndpoint:
                 out.extend(msgs)
         return out
 
-    def _live_socket(self) -> socket.socket:
-        if self._sock is None:
-            raise PeerClosed("UDP endpoint already closed")
-        return self._sock
-
-    def fileno(self) -> int:
-        return self._live_socket().fileno()
-
-    def close(self) -> None:
-        if self._sock is not None:
-            self._sock.close()
-            self._sock = None
-
-    def __enter__(self) -> UdpEndpoint:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
 
 def _address_text(address: tuple) -> str:

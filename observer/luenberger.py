@@ -129,9 +129,19 @@ def step_matrices(p: ObserverPoint, kind: str, cruise: bool) -> StepMatrices:
                         rotor_gain=1.0 - math.exp(-dt / motor_tau))
 
 
+def rotation_rows(u_mps: float, v_mps: float, w_mps: float, airspeed_trim_mps: float
+                  ) -> tuple[float, ...]:
+    """``observer.model.to_body`` in floats for the run-time update: the non-zero entries of
+    (V/V*)^2 R_bw^T row by row (its (y, z) entry is 0)."""
+    hyp = max(math.sqrt(u_mps * u_mps + w_mps * w_mps), 1e-6)   # no air-relative speed: no rotation
+    speed = math.sqrt(hyp * hyp + v_mps * v_mps)
+    ca, sa, cb, sb = u_mps / hyp, w_mps / hyp, hyp / speed, v_mps / speed
+    k = speed * speed / (airspeed_trim_mps * airspeed_trim_mps)   # dynamic pressure ratio
+    return (k * ca * cb, -k * ca * sb, -k * sa, k * sb, k * cb, k * sa * cb, -k * sa * sb, k * ca)
+
+
 def _rotate(rot: tuple[float, ...], fx: float, fy: float, fz: float) -> tuple[float, float, float]:
-    """(V/V*)^2 R_bw^T f, ``rot`` the non-zero entries of (V/V*)^2 R_bw^T row by row (its
-    (y, z) entry is 0): the wind-axis force f into body axes (``observer.model.to_body``)."""
+    """(V/V*)^2 R_bw^T f, ``rot`` from ``rotation_rows``: the wind-axis force f into body axes."""
     r0, r1, r2, r3, r4, r5, r6, r7 = rot
     return (r0 * fx + r1 * fy + r2 * fz, r3 * fx + r4 * fy, r5 * fx + r6 * fy + r7 * fz)
 
@@ -212,12 +222,7 @@ class LuenbergerObserver:
         (de0, da0), (de1, da1), (de2, da2) = s.D_w_list
         e_t, a_t = s.surfaces_trim
         pe, pa, ne, na = prev[0] - e_t, prev[1] - a_t, now[0] - e_t, now[1] - a_t
-        u, v, w = xl[0], xl[1], xl[2]
-        hyp = max(math.sqrt(u * u + w * w), 1e-6)   # no air-relative speed: no rotation
-        speed = math.sqrt(hyp * hyp + v * v)
-        ca, sa, cb, sb = u / hyp, w / hyp, hyp / speed, v / speed
-        k = speed * speed / (s.airspeed_trim_mps * s.airspeed_trim_mps)   # dynamic pressure ratio
-        rot = (k * ca * cb, -k * ca * sb, -k * sa, k * sb, k * cb, k * sa * cb, -k * sa * sb, k * ca)
+        rot = rotation_rows(xl[0], xl[1], xl[2], s.airspeed_trim_mps)
         seen = _rotate(rot, h0 + de0 * pe + da0 * pa, h1 + de1 * pe + da1 * pa, h2 + de2 * pe + da2 * pa)
         ahead = _rotate(rot, h0 + de0 * ne + da0 * na, h1 + de1 * ne + da1 * na, h2 + de2 * ne + da2 * na)
         # The propulsion of the period measured: the improved observer's rotor as it is now, the

@@ -87,6 +87,18 @@ def test_dc_sensitivity_of_the_airspeed_probe(design):
     assert 0.4 * single_state > s > single_state
 
 
+def test_run_time_rotation_is_the_model_rotation():
+    """The observer's update rotates the force in floats; the design, with numpy: the same."""
+    from observer.luenberger import rotation_rows
+    from observer.model import to_body
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        x = np.r_[rng.uniform(8, 25), rng.uniform(-4, 4), rng.uniform(-3, 5), np.zeros(5)]
+        r0, r1, r2, r3, r4, r5, r6, r7 = rotation_rows(x[0], x[1], x[2], 15.0)
+        floats = np.array([[r0, r1, r2], [r3, r4, 0.0], [r5, r6, r7]])
+        assert np.allclose(floats, to_body(x, 15.0), rtol=1e-12, atol=1e-12)
+
+
 def test_dryden_gust_intensities_of_mil_f_8785c():
     from controller.design import dryden_gust_intensities
     # Moderate (30 kt at 20 ft) at 100 m and 15 m/s: sigma_w = 1.543 m/s, h = 328.1 ft,
