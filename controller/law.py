@@ -195,13 +195,6 @@ class UPhiGammaLaw:
         stall = stall_limit_rad(self._lift_per_v2[self.approach], airspeed_mps, ref.phi_rad)
         return min(self._climb[1], stall)
 
-    def step(self, est: StateEstimate, ref: Reference) -> Command:
-        """The command for the coming period, then the integrators' and reference model's
-        advance (``command`` and ``advance`` apart let a node send before it advances)."""
-        cmd = self.command(est, ref)
-        self.advance()
-        return cmd
-
     def command(self, est: StateEstimate, ref: Reference) -> Command:
         """The command for the coming period from the estimate and the reference. It changes
         nothing until ``advance``: calling it again (another reference) gives a fresh command."""
