@@ -6,14 +6,17 @@ IMU samples (specific force, body rates) and its own past commands, never simula
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
 
 from controller.design import Design
 from controller.law import Command, Reference, UPhiGammaLaw
-from observer.luenberger import LuenbergerObserver, StateEstimate
+from observer.luenberger import NAN_ESTIMATE, LuenbergerObserver, StateEstimate
 from observer.model import KINDS
+
+log = logging.getLogger(__name__)
 
 
 # Beyond these the estimate is no longer an aircraft's state: the observer has diverged.
@@ -57,6 +60,31 @@ def design_observer(design: Design, kind: str) -> LuenbergerObserver:
 def shadow_kind(kind: str) -> str:
     """The other observer kind, run in shadow to compare the two on the same samples."""
     return next(k for k in KINDS if k != kind)
+
+
+class ShadowObserver:
+    """The other observer kind on the flying one's samples and commands, for comparison only.
+
+    Nothing flies on it, so when it diverges it is not stopped but left: logged once, and its
+    estimate is NaN from then on.
+    """
+
+    def __init__(self, design: Design, flying_kind: str) -> None:
+        self.observer = design_observer(design, shadow_kind(flying_kind))
+        self.kind = self.observer.kind
+        self.alive = True
+
+    def estimate(self) -> StateEstimate:
+        return self.observer.estimate() if self.alive else NAN_ESTIMATE
+
+    def update(self, accel_mps2, gyro_radps, cmd: Command, t_s: float) -> None:
+        if not self.alive:
+            return
+        self.observer.update(accel_mps2, gyro_radps, cmd.elevator_rad, cmd.aileron_rad,
+                             cmd.thrust_cmd_n, cmd.voltage_v)
+        if diverged(self.observer.x):
+            self.alive = False
+            log.warning("the shadow %s observer diverged at t = %.3f s", self.kind, t_s)
 
 
 class FlightController:

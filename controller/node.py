@@ -32,10 +32,9 @@ from pymavlink.dialects.v20 import common as mavlink2
 from aircraft.airframe import load_airframe
 from aircraft.plant import HOME_ALT_M
 from controller.design import DesignOptions, build_design
-from controller.flight_controller import FlightController, design_observer, diverged, shadow_kind
+from controller.flight_controller import FlightController, ShadowObserver
 from controller.law import Reference
 from controller.scenarios import SCENARIOS
-from observer.luenberger import NAN_ESTIMATE, LuenbergerObserver
 from link.hil import (
     HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP,
     MAV_MODE_FLAG_SAFETY_ARMED,
@@ -134,13 +133,12 @@ class FlightNode:
         design = build_design(airframe, DesignOptions(method=options.method,
                                                       airspeed_mps=options.airspeed_mps))
         self.controller = FlightController(design, observer=options.observer)
-        self.shadow: LuenbergerObserver | None = None
+        self.shadow: ShadowObserver | None = None
         self.rows: list[tuple] | None = None
         self._pending: tuple | None = None
         if options.record:
             self.rows = []
-            self.shadow = design_observer(design, shadow_kind(options.observer))
-        self._shadow_alive = True
+            self.shadow = ShadowObserver(design, options.observer)
         self.trim_u_mps = design.nominal.model.trim.u_mps
         self._dt_s = 1.0 / design.options.imu_rate_hz
         self.scenario = SCENARIOS[options.scenario] if options.scenario else None
@@ -316,14 +314,10 @@ class FlightNode:
         same sample and command as the flying one (the row holds its estimate before it)."""
         m, est, engaged, cmd, used = self._pending
         self._pending = None
-        shadow_est = self.shadow.estimate() if self._shadow_alive else NAN_ESTIMATE
-        if used and self._shadow_alive:  # a diverged shadow is recorded as NaN from then on
-            self.shadow.update((m.xacc, m.yacc, m.zacc), (m.xgyro, m.ygyro, m.zgyro),
-                               cmd.elevator_rad, cmd.aileron_rad, cmd.thrust_cmd_n, cmd.voltage_v)
-            if diverged(self.shadow.x):
-                self._shadow_alive = False
-                log.warning("node: the shadow %s observer diverged at t=%.3f s", self.shadow.kind,
-                            self.sim_time_s)
+        shadow_est = self.shadow.estimate()
+        if used:
+            self.shadow.update((m.xacc, m.yacc, m.zacc), (m.xgyro, m.ygyro, m.zgyro), cmd,
+                               self.sim_time_s)
         ref = self.controller.reference
         nan = math.nan
         flown = (nan, nan, nan) if cmd is None else (cmd.gamma_ref_rad, cmd.gamma_limit_rad,

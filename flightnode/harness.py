@@ -16,9 +16,8 @@ import numpy as np
 
 from aircraft.plant import WingPlant
 from controller.design import Design
-from controller.flight_controller import FlightController, design_observer, diverged, shadow_kind
+from controller.flight_controller import FlightController, ShadowObserver
 from controller.scenarios import Scenario
-from observer.luenberger import NAN_ESTIMATE
 from sitl.sensors import ImuModel, ImuSpec
 
 log = logging.getLogger(__name__)
@@ -91,11 +90,10 @@ def fly_inprocess(design: Design, scenario: Scenario, options: RunOptions = RunO
     imu = ImuModel(options.imu, imu_rate, options.seed,
                    None if options.accel_bias_mps2 is None else np.array(options.accel_bias_mps2))
     fc = FlightController(design, options.observer)
-    shadow = design_observer(design, shadow_kind(options.observer))
+    shadow = ShadowObserver(design, options.observer)
     trim_u = design.nominal.model.trim.u_mps
     n = int(round(scenario.duration_s * imu_rate))
     rows = np.empty((n, len(CSV_COLUMNS)))
-    shadow_alive = True
     wall0 = time.perf_counter()
     for k in range(n):
         t = k / imu_rate
@@ -104,19 +102,14 @@ def fly_inprocess(design: Design, scenario: Scenario, options: RunOptions = RunO
         truth = plant.truth()
         accel, gyro = imu.sample(*plant.imu_truth())
         est = fc.estimate  # the estimate the law uses at this tick
-        sh = shadow.estimate() if shadow_alive else NAN_ESTIMATE
+        sh = shadow.estimate()
         try:
             cmd = fc.step(accel, gyro, scenario.reference((k + 1) / imu_rate, trim_u))
         except FloatingPointError as exc:
             rows = rows[:k]
             log.warning("the flight controller failed at t = %.2f s: %s", t, exc)
             break
-        if shadow_alive:   # a diverged shadow is logged as NaN from then on
-            shadow.update(accel, gyro, cmd.elevator_rad, cmd.aileron_rad, cmd.thrust_cmd_n,
-                          cmd.voltage_v)
-            if diverged(shadow.x):
-                shadow_alive = False
-                log.warning("the shadow %s observer diverged at t = %.2f s", shadow.kind, t)
+        shadow.update(accel, gyro, cmd, t)
         rows[k] = (t, ref.u_mps, ref.phi_rad, ref.gamma_rad,
                    truth.u_mps, truth.v_mps, truth.w_mps, truth.p_radps, truth.q_radps,
                    truth.r_radps, truth.phi_rad, truth.theta_rad, truth.gamma_rad,
