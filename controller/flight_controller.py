@@ -8,8 +8,7 @@ from __future__ import annotations
 
 import logging
 import math
-
-import numpy as np
+from collections.abc import Sequence
 
 from controller.design import Design
 from controller.law import Command, Reference, UPhiGammaLaw
@@ -23,10 +22,11 @@ log = logging.getLogger(__name__)
 MAX_AIRSPEED_MPS = 150.0
 MAX_RATE_RADPS = 30.0
 
-def diverged(x: np.ndarray) -> bool:
-    """Whether an observer's state ``x`` (u, v, w, p, q, r, phi, theta) has left the envelope
-    (NaN fails every comparison, so it counts as out)."""
-    u, v, w, p, q, r, phi, theta = x.tolist()
+def diverged(x: Sequence[float]) -> bool:
+    """Whether an observer's state ``x`` (u, v, w, p, q, r, phi, theta, ...: a
+    :class:`StateEstimate` will do) has left the envelope (NaN fails every comparison, so it
+    counts as out)."""
+    u, v, w, p, q, r, phi, theta = x[:8]
     a, o = MAX_AIRSPEED_MPS, MAX_RATE_RADPS
     inside = (abs(u) < a and abs(v) < a and abs(w) < a and abs(p) < o and abs(q) < o
               and abs(r) < o and abs(phi) < 1e6 and abs(theta) < 1e6)
@@ -80,9 +80,9 @@ class ShadowObserver:
     def update(self, accel_mps2, gyro_radps, cmd: Command, t_s: float) -> None:
         if not self.alive:
             return
-        self.observer.update(accel_mps2, gyro_radps, cmd.elevator_rad, cmd.aileron_rad,
-                             cmd.thrust_cmd_n, cmd.voltage_v)
-        if diverged(self.observer.x):
+        est = self.observer.update(accel_mps2, gyro_radps, cmd.elevator_rad, cmd.aileron_rad,
+                                   cmd.thrust_cmd_n, cmd.voltage_v)
+        if diverged(est):
             self.alive = False
             log.warning("the shadow %s observer diverged at t = %.3f s", self.kind, t_s)
 
@@ -147,7 +147,8 @@ class FlightController:
             self._pending = None
             return self.last_command
         ahead = self._ahead
-        cmd = ahead[1] if ahead is not None and ahead[0] == self.reference else self._law_command(self.reference)
+        ref = self.reference
+        cmd = ahead[1] if ahead is not None and (ahead[0] is ref or ahead[0] == ref) else self._law_command(ref)
         self._ahead = None
         self._ticks += 1
         self._pending = ((a0, a1, a2), (g0, g1, g2), cmd)
@@ -167,8 +168,8 @@ class FlightController:
         self.law.advance()
         self.estimate = self.observer.update(accel, gyro, cmd.elevator_rad, cmd.aileron_rad,
                                              cmd.thrust_cmd_n, cmd.voltage_v)
-        x = self.observer.x
-        if diverged(x):
+        if diverged(self.estimate):
+            x = self.observer.x
             raise FloatingPointError(f"observer diverged (estimate u, v, w = {x[:3].round(1).tolist()} "
                                      f"m/s, p, q, r = {x[3:6].round(1).tolist()} rad/s)")
         ref = self.reference if next_reference is None else next_reference

@@ -103,9 +103,7 @@ class UPhiGammaLaw:
         self.integral = integral
         self._speeds = design.airspeeds_mps
         self._lo, self._hi = float(self._speeds[0]), float(self._speeds[-1])
-        self._v = np.zeros(14)
         self._design_points = design.points
-        self.z = np.zeros(3)
         # The gains interpolated between the schedule points on a fine airspeed grid, built once.
         points = [_law_point(p) for p in design.points]
         self._grid_lo = self._lo
@@ -119,6 +117,7 @@ class UPhiGammaLaw:
         y0 = np.array([t.u_mps, t.phi_rad, t.theta_rad - t.alpha_rad])
         Am, Bm = _zoh(nominal.model.A - nominal.model.B @ nominal.K, nominal.model.B @ nominal.G, dt_s)
         # (x_m, z)+ = W (x_m, z, Y, R, 1): x_m+ = Am x_m + Bm (R - Y*), z+ = z + T (Y - Y* - C_c x_m).
+        # Both held as floats (one array made per product: cheaper than writing into a buffer).
         self._advance = {}
         for integrate in (False, True):
             W = np.zeros((11, 18))
@@ -127,9 +126,7 @@ class UPhiGammaLaw:
             if integrate and integral:
                 W[8:, :8], W[8:, 11:14], W[8:, 17] = -dt_s * nominal.C_c, dt_s * np.eye(3), -dt_s * y0
             self._advance[integrate] = W
-        self._state = np.zeros(18)
-        self._state[17] = 1.0
-        self.x_m = np.zeros(8)
+        self._xz: list[float] = [0.0] * 11   # x_m, z
         self._pending: tuple[tuple, tuple, bool] | None = None
         self._climb: tuple[float, float] | None = None
         self._lift_per_v2 = {a: lift_per_weight_per_v2(design, a) for a in (False, True)}
@@ -142,10 +139,7 @@ class UPhiGammaLaw:
         y, r, saturated = self._pending
         self._pending = None
         self._flown = r
-        w = self._state
-        w[:8], w[8:11], w[11:14], w[14:17] = self.x_m, self.z, y, r
-        nxt = self._advance[not saturated] @ w
-        self.x_m, self.z = nxt[:8], nxt[8:]
+        self._xz = (self._advance[not saturated] @ np.array([*self._xz, *y, *r, 1.0])).tolist()
 
     def _prefilter(self, r: tuple[float, float, float], y: tuple[float, float, float]
                    ) -> tuple[float, float, float]:
@@ -166,25 +160,25 @@ class UPhiGammaLaw:
         self._steps = (rates.u_mps2 * self.dt_s, rates.phi_radps * self.dt_s,
                        rates.gamma_radps * self.dt_s)
 
-    def _point(self, airspeed_mps: float) -> tuple[np.ndarray, np.ndarray, PointDesign]:
-        """(u0, M) at the grid airspeed nearest ``airspeed_mps``, with the nearest schedule
+    def _point(self, airspeed_mps: float) -> tuple[np.ndarray, PointDesign]:
+        """[M u0] at the grid airspeed nearest ``airspeed_mps``, with the nearest schedule
         point (for the propeller offsets)."""
         k = (airspeed_mps - self._grid_lo) / GRID_STEP_MPS
         i = int(round(k)) if math.isfinite(k) else 0
         return self._grid[min(max(i, 0), len(self._grid) - 1)]
 
-    def _interpolated(self, points: list[_LawPoint], sigma: float
-                      ) -> tuple[np.ndarray, np.ndarray, PointDesign]:
-        """(u0, M, nearest schedule point) at ``sigma``: trims and gains interpolated apart,
-        then folded (folding first would put w (1 - w) dK dX* into the command)."""
+    def _interpolated(self, points: list[_LawPoint], sigma: float) -> tuple[np.ndarray, PointDesign]:
+        """([M u0], nearest schedule point) at ``sigma``, acting on (X^, R, z, 1): trims and
+        gains interpolated apart, then folded (folding first would put w (1 - w) dK dX* into
+        the command)."""
         if len(points) == 1:
-            return points[0].u0, points[0].M, self._design_points[0]
+            return np.hstack([points[0].M, points[0].u0[:, None]]), self._design_points[0]
         i = int(np.clip(np.searchsorted(self._speeds, sigma) - 1, 0, len(points) - 2))
         w = (sigma - self._speeds[i]) / (self._speeds[i + 1] - self._speeds[i])
         a, b = points[i], points[i + 1]
         mixed = _LawPoint(**{n: (1 - w) * getattr(a, n) + w * getattr(b, n)
                              for n in _LawPoint.__dataclass_fields__})
-        return mixed.u0, mixed.M, self._design_points[i if w < 0.5 else i + 1]
+        return np.hstack([mixed.M, mixed.u0[:, None]]), self._design_points[i if w < 0.5 else i + 1]
 
     def gamma_limit_rad(self, airspeed_mps: float, ref: Reference) -> float:
         """The tighter of the stall protection (eq. 25) and the thrust-limited climb."""
@@ -199,17 +193,13 @@ class UPhiGammaLaw:
         """The command for the coming period from the estimate and the reference. It changes
         nothing until ``advance``: calling it again (another reference) gives a fresh command."""
         af = self.design.airframe
-        u0, M, dp = self._point(est.u_mps)
+        M, dp = self._point(est.u_mps)
         limit = self.gamma_limit_rad(est.u_mps, ref)
         gamma_ref = min(ref.gamma_rad, limit)
         # gamma from the full kinematics (eq. 12 in a bank and with sideslip); u and phi direct.
         y = (est.u_mps, est.phi_rad, est.gamma_rad)
         r = self._prefilter((ref.u_mps, ref.phi_rad, gamma_ref), y)
-        v = self._v
-        v[:8] = est[:8]
-        v[8:11] = r
-        v[11:] = self.z
-        de, da, thrust = (u0 + M @ v).tolist()
+        de, da, thrust = (M @ np.array([*est[:8], *r, *self._xz[8:], 1.0])).tolist()
         u_air = max(est.u_mps, 1.0)
         thrust = max(thrust, 0.0)
         _, voltage = voltage_for_thrust_v(self.design, dp.observer.thrust_offset_n,

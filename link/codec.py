@@ -1,14 +1,16 @@
-"""Hand-written MAVLink 2 codec of the two lockstep messages, HIL_SENSOR and HIL_ACTUATOR_CONTROLS.
+"""Hand-written MAVLink 2 codec of the messages the plant sends every tick or every few.
 
 Every IMU tick crosses the HIL link twice, and pymavlink's generic code is most of the cost of
-a crossing (measured on this machine: pack 4 us, ``parse_buffer`` 7 us per frame).  This module
-packs and decodes those two messages with one precompiled ``struct`` each and a C CRC
-(fastcrc, pymavlink's own CRC back end), and produces exactly what pymavlink does:
+a crossing (measured on this machine: pack 4 us, ``parse_buffer`` 7 us per frame; HIL_GPS and
+HIL_STATE_QUATERNION, built through ``*_encode`` and packed, 10 us each).  This module packs
+HIL_SENSOR, HIL_ACTUATOR_CONTROLS, HIL_GPS and HIL_STATE_QUATERNION, and decodes the first two,
+with one precompiled ``struct`` each and a C CRC (fastcrc, pymavlink's own CRC back end), and
+produces exactly what pymavlink does:
 
-* :func:`pack_hil_sensor` / :func:`pack_hil_actuator_controls` return the frame pymavlink's
-  ``pack`` returns byte for byte (MAVLink 2, unsigned, trailing zero bytes of the payload
-  stripped, CRC with the message's CRC_EXTRA) and do :func:`link.mav.pack_message`'s
-  sequence bookkeeping;
+* the ``pack_*`` functions take the arguments of pymavlink's ``*_encode``, in its order, and
+  return the frame pymavlink's ``pack`` returns byte for byte (MAVLink 2, unsigned, trailing
+  zero bytes of the payload stripped, CRC with the message's CRC_EXTRA), doing
+  :func:`link.mav.pack_message`'s sequence bookkeeping;
 * :func:`decode_frame` turns a frame of either message into the pymavlink message object that
   ``MAVLink.decode`` would build (same class, fields, header, ``get_msgbuf``).
 
@@ -39,12 +41,18 @@ _MARKER = bytes((MARKER_V2,))
 
 _SENSOR = mavlink2.MAVLink_hil_sensor_message
 _ACTUATORS = mavlink2.MAVLink_hil_actuator_controls_message
+_GPS = mavlink2.MAVLink_hil_gps_message
+_STATE = mavlink2.MAVLink_hil_state_quaternion_message
 _SENSOR_EXTRA = bytes((_SENSOR.crc_extra,))
 _ACTUATORS_EXTRA = bytes((_ACTUATORS.crc_extra,))
+_GPS_EXTRA = bytes((_GPS.crc_extra,))
+_STATE_EXTRA = bytes((_STATE.crc_extra,))
 
 
 def _frame(mav: MAVLink, msg_id: int, payload: bytes, crc_extra: bytes) -> bytes:
     """pymavlink's MAVLink 2 framing (``MAVLink_message._pack``) of a full-length payload."""
+    if mav.signing.sign_outgoing:
+        raise ValueError("link.codec packs unsigned frames only (the HIL link does not sign)")
     # MAVLink 2 truncates trailing zero bytes (keeping at least one)
     payload = payload.rstrip(b"\0") or b"\0"
     tail = _HEADER_TAIL.pack(len(payload), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent,
@@ -62,8 +70,6 @@ def pack_hil_sensor(mav: MAVLink, time_usec: int, xacc: float, yacc: float, zacc
                     abs_pressure: float, diff_pressure: float, pressure_alt: float, temperature: float,
                     fields_updated: int, sensor_id: int = 0) -> bytes:
     """HIL_SENSOR (#107) frame: the arguments of ``MAVLink.hil_sensor_encode``, in its order."""
-    if mav.signing.sign_outgoing:
-        raise ValueError("link.codec packs unsigned frames only (the HIL link does not sign)")
     payload = _SENSOR.unpacker.pack(time_usec, xacc, yacc, zacc, xgyro, ygyro, zgyro, xmag, ymag,
                                     zmag, abs_pressure, diff_pressure, pressure_alt, temperature,
                                     fields_updated, sensor_id)
@@ -72,10 +78,29 @@ def pack_hil_sensor(mav: MAVLink, time_usec: int, xacc: float, yacc: float, zacc
 
 def pack_hil_actuator_controls(mav: MAVLink, time_usec: int, controls, mode: int, flags: int) -> bytes:
     """HIL_ACTUATOR_CONTROLS (#93) frame: ``controls`` has exactly 16 channels."""
-    if mav.signing.sign_outgoing:
-        raise ValueError("link.codec packs unsigned frames only (the HIL link does not sign)")
     payload = _ACTUATORS.unpacker.pack(time_usec, flags, *controls, mode)
     return _frame(mav, _ACTUATORS.id, payload, _ACTUATORS_EXTRA)
+
+
+def pack_hil_gps(mav: MAVLink, time_usec: int, fix_type: int, lat: int, lon: int, alt: int, eph: int,
+                 epv: int, vel: int, vn: int, ve: int, vd: int, cog: int, satellites_visible: int,
+                 gps_id: int = 0, yaw: int = 0) -> bytes:
+    """HIL_GPS (#113) frame, the wire's integers: the arguments of ``MAVLink.hil_gps_encode``."""
+    payload = _GPS.unpacker.pack(time_usec, lat, lon, alt, eph, epv, vel, vn, ve, vd, cog, fix_type,
+                                 satellites_visible, gps_id, yaw)   # wire order: by field size
+    return _frame(mav, _GPS.id, payload, _GPS_EXTRA)
+
+
+def pack_hil_state_quaternion(mav: MAVLink, time_usec: int, attitude_quaternion, rollspeed: float,
+                              pitchspeed: float, yawspeed: float, lat: int, lon: int, alt: int,
+                              vx: int, vy: int, vz: int, ind_airspeed: int, true_airspeed: int,
+                              xacc: int, yacc: int, zacc: int) -> bytes:
+    """HIL_STATE_QUATERNION (#115) frame, the wire's units: the arguments of
+    ``MAVLink.hil_state_quaternion_encode`` (``attitude_quaternion``: 4 floats, w x y z)."""
+    payload = _STATE.unpacker.pack(time_usec, *attitude_quaternion, rollspeed, pitchspeed, yawspeed,
+                                   lat, lon, alt, vx, vy, vz, ind_airspeed, true_airspeed,
+                                   xacc, yacc, zacc)
+    return _frame(mav, _STATE.id, payload, _STATE_EXTRA)
 
 
 #: message id -> (class, CRC_EXTRA byte, full payload size)

@@ -340,7 +340,8 @@ def pack_hil_gps(mav: MAVLink, fix: GpsFix) -> bytes:
     """HIL_GPS (#113): lat/lon degE7, alt mm MSL, velocities cm/s NED, course cdeg."""
     vn, ve, vd = fix.vel_ned_mps
     course = fix.course_deg
-    msg = mav.hil_gps_encode(
+    return codec.pack_hil_gps(
+        mav,
         fix.time_usec,
         fix.fix_type,
         _scaled_int(fix.lat_deg, 1e7, *_INT32),
@@ -356,7 +357,6 @@ def pack_hil_gps(mav: MAVLink, fix: GpsFix) -> bytes:
         min(max(fix.satellites_visible, 0), 255),
         fix.gps_id,
     )
-    return pack_message(mav, msg)
 
 
 def decode_hil_gps(msg: MAVLinkMessage) -> GpsFix:
@@ -419,7 +419,8 @@ def pack_hil_state_quaternion(
     vn, ve, vd = vel_ned_mps
     ax, ay, az = accel_mps2
     to_mg = 1000.0 / STANDARD_GRAVITY_MPS2
-    msg = mav.hil_state_quaternion_encode(
+    return codec.pack_hil_state_quaternion(
+        mav,
         time_usec,
         (float(w), float(x), float(y), float(z)),
         float(p), float(q), float(r),
@@ -435,7 +436,6 @@ def pack_hil_state_quaternion(
         _scaled_int(ay, to_mg, *_INT16),
         _scaled_int(az, to_mg, *_INT16),
     )  # fmt: skip
-    return pack_message(mav, msg)
 
 
 def pack_truth_state(mav: MAVLink, state: TruthState) -> bytes:

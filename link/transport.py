@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import collections
 import logging
+import os
 import socket
 import time
 from typing import Callable, NamedTuple
@@ -434,6 +435,11 @@ class SpinWait:
     loop 1x real time where blocking waits gave 15-18x.  So a spin that expires (the peer was
     not running) turns spinning off for the next ``backoff`` waits, a number that doubles at
     each expired spin (up to ``max_backoff``) and halves at each answered one.
+
+    Each empty poll yields the CPU (``sched_yield``): the scheduler may wake the peer on the
+    waiter's own CPU, and a spinner that does not yield keeps it off until the spin expires
+    (measured: the node's sends stalled 0.5 ms, a whole spin, at 1 % of the ticks; with the
+    yield the lockstep loop went from 42x to 47x, median of six runs each, side by side).
     """
 
     def __init__(self, spin_s: float, min_backoff: int = 8, max_backoff: int = 1024) -> None:
@@ -452,6 +458,7 @@ class SpinWait:
             clock = time.monotonic
             end = clock() + min(spin_s, timeout_s)
             poll = conn.poll
+            yield_cpu = os.sched_yield
             while True:
                 msgs = poll(parser)
                 if msgs:
@@ -460,6 +467,7 @@ class SpinWait:
                     return msgs
                 if clock() >= end:
                     break
+                yield_cpu()
             self.expired_spins += 1
             self._blocking_left = self._backoff
             self._backoff = min(2 * self._backoff, self._max_backoff)

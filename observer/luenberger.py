@@ -48,10 +48,10 @@ class StateEstimate(NamedTuple):
     def gamma_rad(self) -> float:
         """Climb slope: asin of the vertical component of the air-relative velocity over its
         magnitude (theta - alpha of eq. 12 when wings are level and there is no sideslip)."""
-        sf, cf = math.sin(self.phi_rad), math.cos(self.phi_rad)
-        st, ct = math.sin(self.theta_rad), math.cos(self.theta_rad)
-        climb = self.u_mps * st - (self.v_mps * sf + self.w_mps * cf) * ct
-        return math.asin(max(-1.0, min(1.0, climb / max(self.airspeed_mps, 1e-3))))
+        u, v, w, _, _, _, phi, theta = self[:8]
+        sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
+        climb = u * st - (v * sf + w * cf) * ct
+        return math.asin(max(-1.0, min(1.0, climb / max(math.sqrt(u * u + v * v + w * w), 1e-3))))
 
 
 NAN_ESTIMATE = StateEstimate(*(math.nan,) * N_X, gyro_bias_radps=(math.nan,) * N_BIAS,
@@ -73,8 +73,7 @@ class StepMatrices:
 
     M: np.ndarray               # (11, 11 + 2 m - 2 + 6 + 14)
     c: np.ndarray               # (11,) the trim's terms
-    h0: np.ndarray              # (3,) f_w* - K_w x*: f_w = h0 + K_w x at the trim surfaces
-    K_w: np.ndarray             # (3, 8)
+    K_w1: np.ndarray            # (3, 9) [K_w, f_w* - K_w x*]: f_w = K_w1 (x, 1) at the trim surfaces
     D_w_list: list[list[float]]  # (3, 2)
     surfaces_trim: tuple[float, float]   # dE*, dA*
     airspeed_trim_mps: float
@@ -122,7 +121,7 @@ def step_matrices(p: ObserverPoint, kind: str, cruise: bool) -> StepMatrices:
     c = (c + np.r_[p.x_trim, np.zeros(N_BIAS)] - M[:, :N_X] @ p.x_trim - M[:, N_Z:N_Z + m] @ u_trim
          - M[:, N_Z + m:N_Z + 2 * m - 2] @ u_trim[2:])
     motor_tau = p.rotor_time_constant_s
-    return StepMatrices(M=M, c=c, h0=p.f_wind_trim - p.K_w @ p.x_trim, K_w=p.K_w,
+    return StepMatrices(M=M, c=c, K_w1=np.hstack([p.K_w, (p.f_wind_trim - p.K_w @ p.x_trim)[:, None]]),
                         D_w_list=p.D_w.tolist(), surfaces_trim=(float(p.u_trim[0]), float(p.u_trim[1])),
                         airspeed_trim_mps=p.airspeed_trim_mps,
                         thrust_offset_n=p.thrust_offset_n, torque_offset_nm=p.torque_offset_nm,
@@ -171,10 +170,8 @@ class LuenbergerObserver:
         self._prop = prop
         self._motor = motor
         start = points[initial_index]
-        # The estimate (read it; the update works on _zl): X^0 = trim (paper eq. 32).
-        self.x = start.x_trim.copy()
-        self.bias = np.zeros(N_BIAS)
-        self._zl: list[float] = self.x.tolist() + self.bias.tolist()   # (x, b) as floats
+        # The state (x, b) as floats; X^0 = trim (paper eq. 32).
+        self._zl: list[float] = start.x_trim.tolist() + [0.0] * N_BIAS
         self.omega_radps = float(start.omega_trim_radps)
         self.thrust_n = float(start.u_trim[2])
         self._prev: tuple[float, ...] | None = None
@@ -218,7 +215,7 @@ class LuenbergerObserver:
         xl = zl[:N_X]
         # The extended model's aerodynamic force (``ObserverPoint.aero_specific_force``), in
         # floats: with the surfaces of the period measured (seen) and of the coming one (ahead).
-        h0, h1, h2 = (s.h0 + s.K_w @ self.x).tolist()
+        h0, h1, h2 = (s.K_w1 @ np.array([*xl, 1.0])).tolist()
         (de0, da0), (de1, da1), (de2, da2) = s.D_w_list
         e_t, a_t = s.surfaces_trim
         pe, pa, ne, na = prev[0] - e_t, prev[1] - a_t, now[0] - e_t, now[1] - a_t
@@ -231,12 +228,20 @@ class LuenbergerObserver:
         z = s.M @ np.array(zl + now + measured + [*accel_mps2, *gyro_radps, *seen, *ahead]
                            + kinematics_list(xl)) + s.c
         self._zl = z.tolist()
-        self.x, self.bias = z[:N_X], z[N_X:]
         if self._acquiring:
             self._acquiring -= 1
         return self.estimate()
 
+    @property
+    def x(self) -> np.ndarray:
+        """(8,) the estimated u, v, w, p, q, r, phi, theta."""
+        return np.array(self._zl[:N_X])
+
+    @property
+    def bias(self) -> np.ndarray:
+        """(3,) the estimated gyro biases."""
+        return np.array(self._zl[N_X:])
+
     def estimate(self) -> StateEstimate:
         z = self._zl
-        return StateEstimate(*z[:N_X], gyro_bias_radps=tuple(z[N_X:]), omega_radps=self.omega_radps,
-                             thrust_n=self.thrust_n)
+        return StateEstimate(*z[:N_X], tuple(z[N_X:]), self.omega_radps, self.thrust_n)

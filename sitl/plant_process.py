@@ -190,8 +190,9 @@ class SimWorld:
         gps_dt_s = self.gps_every / options.imu_rate_hz
         self._gps_phi = math.exp(-gps_dt_s / s.gps_correlation_time_s)
         self._gps_drive = math.sqrt(1.0 - self._gps_phi**2)
-        self._gps_error_m = self._rng.normal(0.0, 1.0, 3) * (
-            s.gps_horizontal_sigma_m, s.gps_horizontal_sigma_m, s.gps_vertical_sigma_m)
+        e0, e1, e2 = self._rng.normal(0.0, 1.0, 3).tolist()
+        self._gps_error_m = (e0 * s.gps_horizontal_sigma_m, e1 * s.gps_horizontal_sigma_m,
+                             e2 * s.gps_vertical_sigma_m)
         self.steps_per_tick = options.steps_per_tick
         self.tick = 0
         self.usec_per_tick = 1e6 / options.imu_rate_hz
@@ -257,11 +258,14 @@ class SimWorld:
     def gps(self, truth: TruthSample) -> GpsFix:
         """A fix with first-order Gauss-Markov position error and white velocity noise."""
         s = self.options.sensors
-        sig = np.array((s.gps_horizontal_sigma_m, s.gps_horizontal_sigma_m, s.gps_vertical_sigma_m))
-        self._gps_error_m = (self._gps_phi * self._gps_error_m
-                             + self._gps_drive * sig * self._rng.standard_normal(3))
+        # one draw of six, the position drive then the velocity noise
+        d0, d1, d2, n0, n1, n2 = self._rng.standard_normal(6).tolist()
+        phi, drive = self._gps_phi, self._gps_drive
         en, ee, ed = self._gps_error_m
-        vn, ve, vd = self._rng.standard_normal(3) * s.gps_velocity_noise_mps
+        self._gps_error_m = en, ee, ed = (phi * en + drive * s.gps_horizontal_sigma_m * d0,
+                                          phi * ee + drive * s.gps_horizontal_sigma_m * d1,
+                                          phi * ed + drive * s.gps_vertical_sigma_m * d2)
+        vn, ve, vd = (s.gps_velocity_noise_mps * n for n in (n0, n1, n2))
         lat = truth.lat_deg + math.degrees(en / EARTH_RADIUS_M)
         lon = truth.lon_deg + math.degrees(ee / (EARTH_RADIUS_M * math.cos(math.radians(truth.lat_deg))))
         return GpsFix(self.time_usec, lat, lon, HOME_ALT_M + truth.altitude_m - ed,

@@ -301,6 +301,36 @@ def test_codec_actuator_controls_is_pymavlinks_frame_and_message(t_usec, control
     assert _same_message(codec.decode_frame(frame, 0, len(frame)), new_mavlink(0, 0).parse_buffer(ref)[0])
 
 
+_I32, _I16, _U16, _U8 = (st.integers(-2**31, 2**31 - 1), st.integers(-2**15, 2**15 - 1),
+                         st.integers(0, 2**16 - 1), st.integers(0, 255))
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(0, 2**64 - 1), _U8, _I32, _I32, _I32, _U16, _U16, _U16, _I16, _I16, _I16, _U16,
+       _U8, _U8, _U16, st.integers(0, 255))
+def test_codec_hil_gps_is_pymavlinks_frame(t_usec, fix_type, lat, lon, alt, eph, epv, vel, vn, ve, vd,
+                                           cog, sats, gps_id, yaw, seq):
+    ref_tx, tx = new_mavlink(1, 51), new_mavlink(1, 51)
+    ref_tx.seq = tx.seq = seq
+    args = (t_usec, fix_type, lat, lon, alt, eph, epv, vel, vn, ve, vd, cog, sats, gps_id, yaw)
+    ref = mav.pack_message(ref_tx, ref_tx.hil_gps_encode(*args))
+    assert codec.pack_hil_gps(tx, *args) == ref
+    assert (tx.seq, tx.total_packets_sent, tx.total_bytes_sent) == (
+        ref_tx.seq, ref_tx.total_packets_sent, ref_tx.total_bytes_sent)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(0, 2**64 - 1), st.lists(_F32, min_size=7, max_size=7), _I32, _I32, _I32,
+       _I16, _I16, _I16, _U16, _U16, _I16, _I16, _I16, st.integers(0, 255))
+def test_codec_hil_state_quaternion_is_pymavlinks_frame(t_usec, floats, lat, lon, alt, vx, vy, vz,
+                                                        ias, tas, xacc, yacc, zacc, seq):
+    ref_tx, tx = new_mavlink(1, 51), new_mavlink(1, 51)
+    ref_tx.seq = tx.seq = seq
+    args = (t_usec, floats[:4], *floats[4:], lat, lon, alt, vx, vy, vz, ias, tas, xacc, yacc, zacc)
+    ref = mav.pack_message(ref_tx, ref_tx.hil_state_quaternion_encode(*args))
+    assert codec.pack_hil_state_quaternion(tx, *args) == ref
+
+
 def test_codec_truncated_payloads_match_pymavlink():
     # MAVLink 2 strips trailing zero bytes: disarmed all-zero commands shrink to 16 bytes, a
     # HIL_SENSOR with sensor id 0 always loses its last byte
