@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import sys
@@ -110,6 +111,14 @@ def _say(text: str, stream=sys.stdout) -> None:
     print(text, file=stream, flush=True)
 
 
+def _freeze_start_up_objects() -> None:
+    """Leave what the process built at start-up (airframe, JSBSim, design: it lives as long as
+    the process) out of every later garbage collection: scanning it took 1-2 ms a pass, longer
+    than a lockstep peer spins for an answer before it falls back to blocking waits."""
+    gc.collect()
+    gc.freeze()
+
+
 def cmd_plant(args: argparse.Namespace) -> int:
     from sitl.plant_process import PlantOptions, PlantProcess
     try:
@@ -121,7 +130,9 @@ def cmd_plant(args: argparse.Namespace) -> int:
     except ValueError as exc:
         _say(f"flightnode plant: error: {exc}", sys.stderr)
         return EXIT_USAGE
-    result = PlantProcess(opts, status=lambda s: _say("STATUS " + s)).run()
+    plant = PlantProcess(opts, status=lambda s: _say("STATUS " + s))
+    _freeze_start_up_objects()
+    result = plant.run()
     stats = ", ".join(f"{k} {v}" for k, v in result.stats.items())
     _say(f"plant: {result.reason}", sys.stderr if result.exit_code else sys.stdout)
     _say(f"plant: {result.sim_time_s:.2f} s simulated in {result.wall_time_s:.2f} s "
@@ -152,6 +163,7 @@ def cmd_node(args: argparse.Namespace) -> int:
         _say(f"flightnode node: error: {exc}", sys.stderr)
         return EXIT_USAGE
     node = FlightNode(opts, status=lambda s: _say("STATUS " + s))
+    _freeze_start_up_objects()
     if opts.gcs:
         _say(f"node: telemetry to {opts.gcs}")
     result = node.run()

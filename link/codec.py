@@ -11,8 +11,9 @@ produces exactly what pymavlink does:
   return the frame pymavlink's ``pack`` returns byte for byte (MAVLink 2, unsigned, trailing
   zero bytes of the payload stripped, CRC with the message's CRC_EXTRA), doing
   :func:`link.mav.pack_message`'s sequence bookkeeping;
-* :func:`decode_frame` turns a frame of either message into the pymavlink message object that
-  ``MAVLink.decode`` would build (same class, fields, header, ``get_msgbuf``).
+* :func:`decode_frame` turns a frame of any of the four into the pymavlink message object that
+  ``MAVLink.decode`` would build (same class, fields, header, ``get_msgbuf``): the node reads
+  HIL_GPS and HIL_STATE_QUATERNION between two samples, in the time it has for its update.
 
 It only takes the frames it can decode with certainty; anything else (another message id,
 signing or unknown incompat flags, a length beyond the message, a bad CRC) is left to
@@ -103,14 +104,29 @@ def pack_hil_state_quaternion(mav: MAVLink, time_usec: int, attitude_quaternion,
     return _frame(mav, _STATE.id, payload, _STATE_EXTRA)
 
 
-#: message id -> (class, CRC_EXTRA byte, full payload size)
-_DECODABLE = {cls.id: (cls, bytes((cls.crc_extra,)), cls.unpacker.size) for cls in (_SENSOR, _ACTUATORS)}
-_PADDING = bytes(max(size for _, _, size in _DECODABLE.values()))
+def _field_slices(cls) -> tuple[tuple[int, int], ...] | None:
+    """Where each constructor argument (``fieldnames`` order) lies in the unpacked wire tuple
+    (fields sorted by size, ``ordered_fieldnames``): (start, array length or 0 for a scalar);
+    None when the two orders agree and nothing is an array (``cls(*values)`` will do)."""
+    starts, at = {}, 0
+    for name in cls.ordered_fieldnames:
+        length = cls.array_lengths[cls.fieldnames.index(name)]
+        starts[name] = (at, length)
+        at += max(length, 1)
+    slices = tuple(starts[name] for name in cls.fieldnames)
+    plain = all(n == 0 for _, n in slices) and [a for a, _ in slices] == list(range(len(slices)))
+    return None if plain else slices
+
+
+#: message id -> (class, CRC_EXTRA byte, full payload size, argument slices)
+_DECODABLE = {cls.id: (cls, bytes((cls.crc_extra,)), cls.unpacker.size, _field_slices(cls))
+              for cls in (_SENSOR, _ACTUATORS, _GPS, _STATE)}
+_PADDING = bytes(max(spec[2] for spec in _DECODABLE.values()))
 
 
 def decode_frame(data, start: int, end: int) -> MAVLinkMessage | None:
     """The message in the frame at ``data[start:]`` if it is a complete, unsigned, CRC-valid
-    HIL_SENSOR or HIL_ACTUATOR_CONTROLS frame; None otherwise (the caller's general parser
+    frame of one of this module's messages; None otherwise (the caller's general parser
     decides what it is).  ``end`` bounds the valid bytes of ``data``.
     """
     if end - start < HEADER_BYTES + 2 or data[start] != MARKER_V2 or data[start + 2] != 0:
@@ -123,7 +139,7 @@ def decode_frame(data, start: int, end: int) -> MAVLinkMessage | None:
     spec = _DECODABLE.get(msg_id)
     if spec is None:
         return None
-    cls, crc_extra, size = spec
+    cls, crc_extra, size, slices = spec
     if n > size:
         return None
     crc = data[stop] | (data[stop + 1] << 8)
@@ -134,10 +150,12 @@ def decode_frame(data, start: int, end: int) -> MAVLinkMessage | None:
         values = cls.unpacker.unpack_from(frame, HEADER_BYTES)
     else:  # MAVLink 2 zero-fills a truncated payload
         values = cls.unpacker.unpack(frame[HEADER_BYTES:-2] + _PADDING[:size - n])
-    if cls is _ACTUATORS:
+    if slices is None:
+        m = cls(*values)
+    elif cls is _ACTUATORS:  # the plant's every tick: its slices written out
         m = cls(values[0], list(values[2:18]), values[18], values[1])
     else:
-        m = cls(*values)
+        m = cls(*[values[a] if n == 0 else list(values[a:a + n]) for a, n in slices])
     m._msgbuf = frame
     m._payload = frame[6:-2]  # sic: pymavlink's decode slices the payload from byte 6
     m._crc = crc

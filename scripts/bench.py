@@ -5,7 +5,8 @@
 * ``floor_realtime_factor``: a bare HIL_SENSOR -> HIL_ACTUATOR_CONTROLS ping-pong between two
   processes over the same kind of socket, pymavlink ``pack`` and ``parse_buffer``, no physics,
   no control: the best any lockstep loop over this link can do;
-* ``ratio_to_floor`` = floor / lockstep (1 = as fast as the bare link);
+* ``ratio_to_floor`` = floor / lockstep (1 = as fast as the bare link), each pair measured one
+  right after the other;
 * ``inprocess_realtime_factor``: the same world and controller in one process loop;
 * ``harness_realtime_factor``: ``flightnode fly --in-process`` on the level scenario, which
   also logs the truth of every tick and runs the shadow observer (the comparison of the two);
@@ -20,6 +21,7 @@ import os
 import re
 import resource
 import socket
+import statistics
 import subprocess
 import sys
 import time
@@ -166,7 +168,7 @@ def _inprocess(duration_s: float) -> None:
         cmd = ctl.step(accel, gyro)
         world.apply(world.controls_to_actuators((cmd.delta_left_rad / emax, cmd.delta_right_rad / emax,
                                                  cmd.voltage_v / vb)))
-        if world.is_slow_tick():  # the truth the plant process sends (GPS, HIL_STATE_QUATERNION)
+        if world.gps_due() or world.truth_due():  # the truth the plant process sends (GPS, HIL_STATE_QUATERNION)
             world.plant.truth()
         world.advance()
     wall = time.perf_counter() - start
@@ -201,29 +203,41 @@ def harness(duration_s: float) -> dict:
     return _result(out.stdout, "harness run" + out.stderr)
 
 
-def run(duration_s: float, repeat: int = 3) -> dict:
-    """All figures; the lockstep loop is run ``repeat`` times (this VM is noisy) and its median kept."""
-    runs = sorted((lockstep(duration_s) for _ in range(max(1, repeat))), key=lambda r: r["realtime_factor"])
-    ls = runs[len(runs) // 2]
-    fl = floor(duration_s, SPIN_S)
+def run(duration_s: float, repeat: int = 5) -> dict:
+    """All figures. This VM is noisy, and its noise drifts over seconds, so the lockstep loop
+    and the floor are measured in pairs, one right after the other, ``repeat`` times: each
+    figure is the median of its runs and the ratio the median of the pairs' ratios."""
+    pairs = []
+    for _ in range(max(1, repeat)):
+        ls = lockstep(duration_s)
+        fl = floor(duration_s, SPIN_S)
+        pairs.append((ls, fl, fl["floor_realtime_factor"] / ls["realtime_factor"]))
+    ls = statistics.median_low(p[0]["realtime_factor"] for p in pairs)
+    fl = statistics.median_low(p[1]["floor_realtime_factor"] for p in pairs)
+    ratio = statistics.median_low(p[2] for p in pairs)
     fb = floor(duration_s, 0.0)
-    ip = inprocess(duration_s)
+    ip = [inprocess(duration_s) for _ in range(max(1, repeat))]
     hs = harness(duration_s)
     return {
         "duration_s": duration_s,
         "imu_rate_hz": IMU_RATE_HZ,
         "physics_rate_hz": 1000.0,
-        "realtime_factor": ls["realtime_factor"],
-        "realtime_factor_runs": [r["realtime_factor"] for r in runs],
-        "floor_realtime_factor": fl["floor_realtime_factor"],
-        "ratio_to_floor": fl["floor_realtime_factor"] / ls["realtime_factor"],
-        "floor_round_trip_us": fl["floor_round_trip_us"],
+        "realtime_factor": ls,
+        "realtime_factor_runs": [p[0]["realtime_factor"] for p in pairs],
+        "floor_realtime_factor": fl,
+        "floor_realtime_factor_runs": [p[1]["floor_realtime_factor"] for p in pairs],
+        "ratio_to_floor": ratio,
+        "ratio_to_floor_runs": [p[2] for p in pairs],
+        "floor_round_trip_us": 1e6 / (IMU_RATE_HZ * fl),
         "floor_blocking_realtime_factor": fb["floor_realtime_factor"],
         "floor_blocking_round_trip_us": fb["floor_round_trip_us"],
-        "inprocess_realtime_factor": ip["inprocess_realtime_factor"],
+        "inprocess_realtime_factor": statistics.median_low(r["inprocess_realtime_factor"] for r in ip),
+        "inprocess_realtime_factor_runs": [r["inprocess_realtime_factor"] for r in ip],
         "harness_realtime_factor": hs["harness_realtime_factor"],
-        "peak_rss_mb": {"plant": ls["plant_rss_mb"], "node": ls["node_rss_mb"],
-                        "inprocess": ip["inprocess_rss_mb"], **{f"floor_{k}": v for k, v in fl["floor_rss_mb"].items()}},
+        "peak_rss_mb": {"plant": max(p[0]["plant_rss_mb"] for p in pairs),
+                        "node": max(p[0]["node_rss_mb"] for p in pairs),
+                        "inprocess": max(r["inprocess_rss_mb"] for r in ip),
+                        **{f"floor_{k}": v for k, v in pairs[0][1]["floor_rss_mb"].items()}},
     }
 
 
@@ -231,7 +245,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="bench", description=__doc__.splitlines()[0])
     p.add_argument("--duration", type=float, default=60.0, help="simulated seconds per run (default 60)")
     p.add_argument("--json", action="store_true")
-    p.add_argument("--repeat", type=int, default=3, help="lockstep runs, median reported (default 3)")
+    p.add_argument("--repeat", type=int, default=5,
+                   help="lockstep-and-floor pairs, and in-process runs; medians reported (default 5)")
     p.add_argument("--echo", type=int, help=argparse.SUPPRESS)
     p.add_argument("--inprocess", type=float, help=argparse.SUPPRESS)
     p.add_argument("--harness", type=float, help=argparse.SUPPRESS)
@@ -251,15 +266,19 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(r))
         return 0
     rss = r["peak_rss_mb"]
+    def runs(key: str, digits: int = 1) -> str:
+        return ", ".join(f"{x:.{digits}f}" for x in r[key + "_runs"])
+
     print(f"two-process lockstep ({r['duration_s']:g} s simulated, 250 Hz IMU, 1 kHz physics): "
-          f"{r['realtime_factor']:.1f}x real time, median of "
-          f"{', '.join(f'{x:.1f}' for x in r['realtime_factor_runs'])} (target >= 25x)")
+          f"{r['realtime_factor']:.1f}x real time, median of {runs('realtime_factor')} (target >= 25x)")
     print(f"floor, bare HIL_SENSOR -> HIL_ACTUATOR_CONTROLS ping-pong: {r['floor_realtime_factor']:.1f}x "
-          f"({r['floor_round_trip_us']:.0f} us per round trip)")
+          f"({r['floor_round_trip_us']:.0f} us per round trip), median of {runs('floor_realtime_factor')}")
     print(f"  same with blocking waits (no spin): {r['floor_blocking_realtime_factor']:.1f}x "
           f"({r['floor_blocking_round_trip_us']:.0f} us per round trip)")
-    print(f"ratio floor / lockstep: {r['ratio_to_floor']:.2f} (target <= 2)")
-    print(f"in-process plant + controller: {r['inprocess_realtime_factor']:.1f}x real time (target >= 50x)")
+    print(f"ratio floor / lockstep: {r['ratio_to_floor']:.2f}, median of the pairs' "
+          f"{runs('ratio_to_floor', 2)} (target <= 2)")
+    print(f"in-process plant + controller: {r['inprocess_realtime_factor']:.1f}x real time, median of "
+          f"{runs('inprocess_realtime_factor')} (target >= 50x)")
     print(f"  flightnode fly --in-process (truth logged, shadow observer): "
           f"{r['harness_realtime_factor']:.1f}x real time")
     print("peak RSS: " + ", ".join(f"{k} {v:.0f} MB" for k, v in rss.items()))

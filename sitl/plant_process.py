@@ -24,7 +24,7 @@ import resource
 import signal
 import time
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -129,9 +129,8 @@ class WorldOptions:
         return int(round(self.physics_rate_hz / self.imu_rate_hz))
 
 
-@dataclass(frozen=True)
-class Actuators:
-    """Applied command in plant units."""
+class Actuators(NamedTuple):
+    """Applied command in plant units (a named tuple: one is made per tick)."""
 
     delta_left_rad: float = 0.0
     delta_right_rad: float = 0.0
@@ -157,9 +156,11 @@ def _truth_row(t: TruthSample) -> tuple:
             t.delta_right_rad, t.voltage_v, t.omega_radps, t.thrust_n)
 
 
-def _every(rate_hz: float, imu_rate_hz: float) -> int:
-    """Ticks between two samples of a sensor at ``rate_hz`` (at least 1)."""
-    return max(1, int(round(imu_rate_hz / rate_hz)))
+def _schedule(rate_hz: float, imu_rate_hz: float, phase: int) -> tuple[int, int]:
+    """(ticks between two samples of a sensor at ``rate_hz``, at least 1; the tick within
+    that period it samples at, ``phase`` where the period allows)."""
+    every = max(1, int(round(imu_rate_hz / rate_hz)))
+    return every, phase % every
 
 
 class SimWorld:
@@ -181,13 +182,13 @@ class SimWorld:
         self.imu = ImuModel(options.imu, options.imu_rate_hz, options.seed)
         self._rng = np.random.default_rng([options.seed, 1])  # baro, mag, GPS: own stream
         s = options.sensors
-        self._baro_every = _every(s.baro_rate_hz, options.imu_rate_hz)
-        self._mag_every = _every(s.mag_rate_hz, options.imu_rate_hz)
-        self.gps_every = _every(s.gps_rate_hz, options.imu_rate_hz)
-        self.truth_every = _every(options.truth_rate_hz, options.imu_rate_hz)
-        self._slow_every = math.gcd(math.gcd(self._baro_every, self._mag_every),
-                                    math.gcd(self.gps_every, self.truth_every))
-        gps_dt_s = self.gps_every / options.imu_rate_hz
+        # (period in ticks, phase): each slow sensor on its own tick, as unsynchronised sensors
+        # are, so that no tick does the work of all of them (it delays the node's next sample)
+        self._baro = _schedule(s.baro_rate_hz, options.imu_rate_hz, 0)
+        self._mag = _schedule(s.mag_rate_hz, options.imu_rate_hz, 1)
+        self._truth = _schedule(options.truth_rate_hz, options.imu_rate_hz, 2)
+        self._gps = _schedule(s.gps_rate_hz, options.imu_rate_hz, 3)
+        gps_dt_s = self._gps[0] / options.imu_rate_hz
         self._gps_phi = math.exp(-gps_dt_s / s.gps_correlation_time_s)
         self._gps_drive = math.sqrt(1.0 - self._gps_phi**2)
         e0, e1, e2 = self._rng.normal(0.0, 1.0, 3).tolist()
@@ -205,10 +206,6 @@ class SimWorld:
     def time_usec(self) -> int:
         return int(round(self.tick * self.usec_per_tick))
 
-    def is_slow_tick(self) -> bool:
-        """Whether this tick samples baro and mag (from attitude and altitude), GPS or truth."""
-        return self.tick % self._slow_every == 0
-
     def imu_sample(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """Noisy specific force and body rates at the current state."""
         accel, gyro = self.plant.imu_truth()
@@ -224,16 +221,17 @@ class SimWorld:
         return self._imu_error
 
     def baro_due(self) -> bool:
-        return self.tick % self._baro_every == 0
+        return self.tick % self._baro[0] == self._baro[1]
 
     def mag_due(self) -> bool:
-        return self.tick % self._mag_every == 0
+        return self.tick % self._mag[0] == self._mag[1]
 
     def gps_due(self) -> bool:
-        return self.tick % self.gps_every == 0
+        return self.tick % self._gps[0] == self._gps[1]
 
     def truth_due(self) -> bool:
-        return self.tick % self.truth_every == 0
+        """Whether this tick sends the truth (HIL_STATE_QUATERNION)."""
+        return self.tick % self._truth[0] == self._truth[1]
 
     def baro(self, altitude_m: float) -> tuple[float, float, float]:
         """(pressure hPa, pressure altitude m, temperature degC) at ``altitude_m`` above the
@@ -467,36 +465,39 @@ class PlantProcess:
     # --- one tick's outgoing frames
     def _send_tick(self) -> TruthSample | None:
         """Send this tick's frames: HIL_SENSOR first (the node answers it at once), then GPS
-        and truth, packed and sent while the node computes; the truth at this tick, or None on
+        or truth, packed and sent while the node computes; the truth at this tick, or None on
         a tick that needs none (IMU only, no record)."""
         w, conn, mav = self.world, self.conn, self.mav
         t_usec = w.time_usec
         accel, gyro = w.imu_sample()
-        if not w.is_slow_tick():
+        baro, mag_due = w.baro_due(), w.mag_due()
+        if not (baro or mag_due):
             conn.send(pack_hil_sensor(mav, t_usec, accel[0], accel[1], accel[2], gyro[0], gyro[1],
                                       gyro[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, IMU_ONLY, 0))
+        else:  # from the few states they need; the whole truth waits until HIL_SENSOR is out
+            phi, theta, psi, altitude_m = w.plant.attitude_altitude()
+            flags = IMU_ONLY
+            mag = (0.0, 0.0, 0.0)
+            pressure = pressure_alt = temperature = 0.0
+            if baro:
+                pressure, pressure_alt, temperature = w.baro(altitude_m)
+                flags |= UPDATED_ABS_PRESSURE | UPDATED_PRESSURE_ALT | UPDATED_TEMPERATURE
+            if mag_due:
+                mag = w.mag(attitude_quaternion(phi, theta, psi))
+                flags |= UPDATED_MAG
+            conn.send(pack_hil_sensor(mav, t_usec, accel[0], accel[1], accel[2], gyro[0], gyro[1],
+                                      gyro[2], mag[0], mag[1], mag[2], pressure, 0.0, pressure_alt,
+                                      temperature, flags, 0))
+        gps, truth_due = w.gps_due(), w.truth_due()
+        if not (gps or truth_due):
             truth = w.plant.truth() if self._recording else None  # while the node computes
             w.draw_imu_error()
             return truth
-        # baro and mag from the few states they need; the whole truth once HIL_SENSOR is out
-        phi, theta, psi, altitude_m = w.plant.attitude_altitude()
-        flags = IMU_ONLY
-        mag = (0.0, 0.0, 0.0)
-        pressure = pressure_alt = temperature = 0.0
-        if w.baro_due():
-            pressure, pressure_alt, temperature = w.baro(altitude_m)
-            flags |= UPDATED_ABS_PRESSURE | UPDATED_PRESSURE_ALT | UPDATED_TEMPERATURE
-        if w.mag_due():
-            mag = w.mag(attitude_quaternion(phi, theta, psi))
-            flags |= UPDATED_MAG
-        conn.send(pack_hil_sensor(mav, t_usec, accel[0], accel[1], accel[2], gyro[0], gyro[1], gyro[2],
-                                  mag[0], mag[1], mag[2], pressure, 0.0, pressure_alt, temperature,
-                                  flags, 0))
         truth = w.plant.truth()
         extra = b""
-        if w.gps_due():
+        if gps:
             extra += pack_hil_gps(mav, w.gps(truth))
-        if w.truth_due():
+        if truth_due:
             extra += pack_hil_state_quaternion(
                 mav, t_usec, truth.quaternion, (truth.p_radps, truth.q_radps, truth.r_radps),
                 truth.lat_deg, truth.lon_deg, HOME_ALT_M + truth.altitude_m,

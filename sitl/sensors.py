@@ -14,7 +14,10 @@ from dataclasses import dataclass
 import numpy as np
 
 G0 = 9.80665
-_BLOCK = 1024   # samples whose errors are drawn together (one generator call per block)
+# Samples whose errors are drawn together, in one generator call: 128 costs 0.4 us a sample and
+# 50 us a block, less than a lockstep wait (1024 took 0.55 ms at once, longer than the node
+# spins for an answer: its spin expired every 1024 ticks and it fell back to blocking waits).
+_BLOCK = 128
 
 
 @dataclass(frozen=True)

@@ -316,8 +316,9 @@ def test_plant_frames_follow_the_contract():
     for k, m in enumerate(sensors):
         assert m.fields_updated & 0b111111 == 0b111111            # accel + gyro every tick
         assert not m.fields_updated & (1 << 10)                    # never differential pressure
-        slow = k % 5 == 0                                          # baro and mag at 50 Hz
-        assert bool(m.fields_updated & (1 << 9)) == slow and bool(m.fields_updated & 0b111000000) == slow
+        # baro and mag at 50 Hz, each on its own tick of the five
+        assert bool(m.fields_updated & (1 << 9)) == (k % 5 == 0)
+        assert bool(m.fields_updated & 0b111000000) == (k % 5 == 1)
     assert -10.2 < sensors[0].zacc < -9.3                      # specific force at trim, FRD
     assert sum(m.get_msgId() == 113 for m in seen) == 2           # HIL_GPS at 10 Hz
     assert sum(m.get_msgId() == 115 for m in seen) == 10          # truth at 50 Hz
