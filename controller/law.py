@@ -211,7 +211,6 @@ class UPhiGammaLaw:
         voltage = min(max(voltage, 0.0), v_batt)           # eq. 23
         left, right = min(max(left, -emax), emax), min(max(right, -emax), emax)
         self._pending = (y, r, saturated)
-        return Command(delta_left_rad=left, delta_right_rad=right, voltage_v=voltage,
-                       elevator_rad=0.5 * (left + right), aileron_rad=0.5 * (right - left),
-                       thrust_cmd_n=thrust, gamma_ref_rad=gamma_ref, gamma_limit_rad=limit,
-                       gamma_clipped=gamma_ref < ref.gamma_rad, saturated=saturated)
+        # positional, in Command's field order (twice as fast as by keyword, once per period)
+        return Command(left, right, voltage, 0.5 * (left + right), 0.5 * (right - left), thrust,
+                       gamma_ref, limit, gamma_ref < ref.gamma_rad, saturated)

@@ -63,16 +63,17 @@ NAN_ESTIMATE = StateEstimate(*(math.nan,) * N_X, gyro_bias_radps=(math.nan,) * N
 class StepMatrices:
     """One observer update packed into a single product, at one schedule point.
 
-    (x, b)_{k+1} = M v + c with v = (x, b, u, u_s, accel, gyro, a_seen, a_next, kin(x)), all
-    absolute (the trims are folded into c): u the inputs for the coming period, u_s the
-    propulsion of the period measured, a_seen and a_next the extended model's aerodynamic force
-    with the surfaces of the period measured and of the coming one, kin(x) the exact kinematics
-    (``kinematics``). M holds Ad, Bd, the gain and what the linear force and kinematics they
-    contain must give back: ``step_matrices`` derives it.
+    ((x, b)_{k+1}, h_{k+1}) = M (v, 1) with v = (x, b, u, u_s, accel, gyro, a_seen, a_next,
+    kin(x)), all absolute (the trims are folded into the last column): u the inputs for the
+    coming period, u_s the propulsion of the period measured, a_seen and a_next the extended
+    model's aerodynamic force with the surfaces of the period measured and of the coming one,
+    kin(x) the exact kinematics (``kinematics``). M holds Ad, Bd, the gain and what the linear
+    force and kinematics they contain must give back: ``step_matrices`` derives it. Its last
+    three rows give h_{k+1} = K_w1 (x_{k+1}, 1), the next update's force at the trim surfaces,
+    at this point: the next update uses it when it stays at the point (it mostly does).
     """
 
-    M: np.ndarray               # (11, 11 + 2 m - 2 + 6 + 14)
-    c: np.ndarray               # (11,) the trim's terms
+    M: np.ndarray               # (14, 11 + 2 m - 2 + 6 + 14 + 1)
     K_w1: np.ndarray            # (3, 9) [K_w, f_w* - K_w x*]: f_w = K_w1 (x, 1) at the trim surfaces
     D_w_list: list[list[float]]  # (3, 2)
     surfaces_trim: tuple[float, float]   # dE*, dA*
@@ -120,8 +121,12 @@ def step_matrices(p: ObserverPoint, kind: str, cruise: bool) -> StepMatrices:
     u_trim = p.u_trim[:m]
     c = (c + np.r_[p.x_trim, np.zeros(N_BIAS)] - M[:, :N_X] @ p.x_trim - M[:, N_Z:N_Z + m] @ u_trim
          - M[:, N_Z + m:N_Z + 2 * m - 2] @ u_trim[2:])
+    M1 = np.column_stack([M, c])
+    K_w1 = np.hstack([p.K_w, (p.f_wind_trim - p.K_w @ p.x_trim)[:, None]])
+    h_next = K_w1[:, :N_X] @ M1[:N_X]
+    h_next[:, -1] += K_w1[:, -1]
     motor_tau = p.rotor_time_constant_s
-    return StepMatrices(M=M, c=c, K_w1=np.hstack([p.K_w, (p.f_wind_trim - p.K_w @ p.x_trim)[:, None]]),
+    return StepMatrices(M=np.vstack([M1, h_next]), K_w1=K_w1,
                         D_w_list=p.D_w.tolist(), surfaces_trim=(float(p.u_trim[0]), float(p.u_trim[1])),
                         airspeed_trim_mps=p.airspeed_trim_mps,
                         thrust_offset_n=p.thrust_offset_n, torque_offset_nm=p.torque_offset_nm,
@@ -175,13 +180,17 @@ class LuenbergerObserver:
         self.omega_radps = float(start.omega_trim_radps)
         self.thrust_n = float(start.u_trim[2])
         self._prev: tuple[float, ...] | None = None
+        # h = K_w1 (x, 1) of the last update, for the state list it was computed with, at
+        # the grid index it was computed at
+        self._h: tuple[list[float], int, list[float]] | None = None
 
-    def _step(self) -> StepMatrices:
-        """The update's matrices at the grid airspeed nearest the estimate."""
+    def _step(self) -> tuple[StepMatrices, int]:
+        """The update's matrices at the grid airspeed nearest the estimate, and its index."""
         steps = self._grid[self._acquiring == 0]
         k = (self._zl[0] - self._lo) / GRID_STEP_MPS
         i = int(round(k)) if math.isfinite(k) else 0   # a diverged estimate is the caller's to see
-        return steps[min(max(i, 0), len(steps) - 1)]
+        i = min(max(i, 0), len(steps) - 1)
+        return steps[i], i
 
     def update(self, accel_mps2: np.ndarray, gyro_radps: np.ndarray, elevator_rad: float,
                aileron_rad: float, thrust_cmd_n: float, voltage_v: float) -> StateEstimate:
@@ -193,7 +202,7 @@ class LuenbergerObserver:
         extended force add to the linear dynamics. Returns the estimate for t_{k+1}, which the
         law uses at the next sample.
         """
-        s = self._step()
+        s, i = self._step()
         zl = self._zl
         if self.kind == "improved":
             u_air = max(zl[0], 1.0)
@@ -215,7 +224,11 @@ class LuenbergerObserver:
         xl = zl[:N_X]
         # The extended model's aerodynamic force (``ObserverPoint.aero_specific_force``), in
         # floats: with the surfaces of the period measured (seen) and of the coming one (ahead).
-        h0, h1, h2 = (s.K_w1 @ np.array([*xl, 1.0])).tolist()
+        cached = self._h
+        if cached is not None and cached[0] is zl and cached[1] == i:
+            h0, h1, h2 = cached[2]
+        else:
+            h0, h1, h2 = (s.K_w1 @ np.array([*xl, 1.0])).tolist()
         (de0, da0), (de1, da1), (de2, da2) = s.D_w_list
         e_t, a_t = s.surfaces_trim
         pe, pa, ne, na = prev[0] - e_t, prev[1] - a_t, now[0] - e_t, now[1] - a_t
@@ -225,9 +238,10 @@ class LuenbergerObserver:
         # The propulsion of the period measured: the improved observer's rotor as it is now, the
         # baseline's thrust command of the previous period.
         measured = now[2:] if self.kind == "improved" else prev[2:]
-        z = s.M @ np.array(zl + now + measured + [*accel_mps2, *gyro_radps, *seen, *ahead]
-                           + kinematics_list(xl)) + s.c
-        self._zl = z.tolist()
+        out = (s.M @ np.array(zl + now + measured + [*accel_mps2, *gyro_radps, *seen, *ahead]
+                              + kinematics_list(xl) + [1.0])).tolist()
+        self._zl = zl = out[:N_Z]
+        self._h = (zl, i, out[N_Z:])
         if self._acquiring:
             self._acquiring -= 1
         return self.estimate()

@@ -165,3 +165,93 @@ def test_stall_protection_of_eq_25(design):
     # The thrust-limited climb: positive at cruise, and smaller when the margin is smaller.
     climb = max_climb_slope_rad(design, design.nominal, design.nominal.model.trim.u_mps)
     assert 0.02 < climb < 0.3
+
+
+@pytest.mark.parametrize("kind", ["improved", "baseline"])
+@pytest.mark.parametrize("cruise", [False, True])
+def test_packed_update_is_the_update_equation(wing, kind, cruise):
+    """One run-time update (``LuenbergerObserver.update``, one packed product) against the
+    update equation written out from the model (``observer.luenberger.step_matrices``), off
+    trim: z+ = Ad z + Bd du + L_f (f_meas - f* - (a_seen - f_a* + P du_s)) + L_g (g_meas - S z)
+    + T E8 (kin(x) - kin* - J dx) + T E3 (a_next - f_a* + P du - C_f dx - D du)."""
+    from aircraft.propulsion import omega_for_voltage, simplified_thrust_n, simplified_torque_nm
+    from observer.luenberger import LuenbergerObserver
+    from observer.model import N_X, kinematics, to_body
+
+    design = build_design(wing, DesignOptions())
+    p = design.nominal.observer
+    dt = p.dt_s
+    obs = LuenbergerObserver(np.array([p.airspeed_trim_mps]), [p], kind, design.propeller,
+                             wing.motor, dt, 0, acquisition_updates=0 if cruise else 10)
+    rng = np.random.default_rng(3)
+    z = np.r_[rng.normal(0.0, [1.0, 0.5, 0.5, 0.1, 0.1, 0.1, 0.1, 0.05]), rng.normal(0.0, 1e-3, 3)]
+    x = p.x_trim + z[:N_X]
+    obs._zl = (x.tolist() + z[N_X:].tolist())
+    omega = p.omega_trim_radps + 20.0
+    obs.omega_radps = omega
+    prev = p.u_trim[:2] + (0.01, -0.02)           # surfaces in effect when y was measured
+    obs._prev = None
+    accel = p.f_trim + rng.normal(0.0, 0.3, 3)
+    gyro = rng.normal(0.0, 0.05, 3)
+    de, da, thrust_cmd, voltage = prev[0] + 0.02, prev[1] + 0.01, p.u_trim[2] + 0.3, 9.0
+    # the first update takes the coming surfaces as the measured ones too; the second is the test
+    obs.update(accel, gyro, *prev, thrust_cmd, voltage)
+    obs._zl = (x.tolist() + z[N_X:].tolist())
+    obs.omega_radps = omega
+    got = obs.update(accel, gyro, de, da, thrust_cmd, voltage)
+
+    improved = kind == "improved"
+    prop, motor = design.propeller, wing.motor
+    u_air = max(x[0], 1.0)
+    if improved:
+        thrust = simplified_thrust_n(omega, u_air, prop) + p.thrust_offset_n
+        torque = simplified_torque_nm(omega, u_air, prop) + p.torque_offset_nm
+        now = np.array([de, da, thrust, torque])
+        measured = now[2:]
+        Bd, D = p.Bd_prop, p.D_prop
+    else:
+        now = np.array([de, da, thrust_cmd])
+        measured = np.array([thrust_cmd])
+        Bd, D = p.Bd_lin, p.D_lin
+    m = len(now)
+    u_star = p.u_trim[:m]
+    du, du_s = now - u_star, measured - u_star[2:]
+    L = p.gain(kind, cruise)
+    L_f, L_g = L[:, :3], L[:, 3:]
+    P = D[:3].copy()
+    P[:, :2] = 0.0
+    f_a_star = to_body(p.x_trim, p.airspeed_trim_mps) @ p.f_wind_trim
+    a_seen = p.aero_specific_force(x, np.asarray(prev))
+    a_next = p.aero_specific_force(x, now[:2])
+    dx = z[:N_X]
+    E3, E8 = np.eye(11)[:, :3], np.eye(11)[:, :N_X]
+    want = (p.Ad @ z + Bd @ du
+            + L_f @ (accel - p.f_trim - (a_seen - f_a_star + P[:, 2:] @ du_s))
+            + L_g @ (gyro - p.C[3:] @ z)
+            + dt * E8 @ (kinematics(x) - kinematics(p.x_trim) - p.J_kin @ dx)
+            + dt * E3 @ (a_next - f_a_star + P @ du - p.C[:3, :N_X] @ dx - D[:3] @ du))
+    np.testing.assert_allclose(np.array(got[:N_X]), p.x_trim + want[:N_X], rtol=0, atol=1e-11)
+    np.testing.assert_allclose(np.array(got.gyro_bias_radps), want[N_X:], rtol=0, atol=1e-13)
+    if improved:  # the rotor follows the voltage with its own lag (eq. 10-11)
+        k = 1.0 - np.exp(-dt / p.rotor_time_constant_s)
+        omega_ss = omega_for_voltage(voltage - motor.resistance_ohm * motor.kv_radps_per_v
+                                     * p.torque_offset_nm, u_air, prop, motor)
+        assert obs.omega_radps == pytest.approx(omega + k * (omega_ss - omega), rel=1e-12)
+
+
+def test_next_force_carried_by_the_product_is_the_one_computed_afresh(wing):
+    """The update carries K_w1 (x+, 1) to the next one in its product; an observer that
+    computes it afresh each time flies the same estimate over the whole schedule."""
+    from controller.flight_controller import design_observer
+
+    design = build_design(wing, DesignOptions())
+    carried, fresh = design_observer(design, "improved"), design_observer(design, "improved")
+    rng = np.random.default_rng(5)
+    for k in range(2000):   # acquisition, then cruise, across grid points (u climbs past 30 m/s)
+        accel = (0.2 - 0.002 * k + rng.normal(0, 0.05), rng.normal(0, 0.05), -9.8 + rng.normal(0, 0.1))
+        gyro = tuple(rng.normal(0, 0.01, 3))
+        fresh._h = None
+        a = carried.update(accel, gyro, -0.02, 0.0, 1.0, 6.0)
+        b = fresh.update(accel, gyro, -0.02, 0.0, 1.0, 6.0)
+    np.testing.assert_allclose(a[:8], b[:8], rtol=1e-9, atol=1e-9)
+    assert abs(a.u_mps - 15.0) > 1.0, "the estimate should have crossed grid points"
