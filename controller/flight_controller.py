@@ -134,13 +134,14 @@ class FlightController:
         hands it over (or computes it, when the reference is not the one it was computed for).
         The observer's update with this sample waits for :meth:`update`. A sample with a
         non-finite value is not used: the last command is kept (and counted), so that one
-        corrupt sample cannot poison the observer state.
+        corrupt sample cannot poison the observer state. The sample is kept as given until
+        :meth:`update`.
         """
         a0, a1, a2 = accel_mps2
         g0, g1, g2 = gyro_radps
-        isfinite = math.isfinite
-        if not (isfinite(a0) and isfinite(a1) and isfinite(a2) and isfinite(g0) and isfinite(g1)
-                and isfinite(g2)):
+        # one test for the six: a NaN or an infinity makes the sum non-finite (so would values
+        # near 1e308, no measurement either)
+        if not math.isfinite(a0 + a1 + a2 + g0 + g1 + g2):
             self.rejected_samples += 1
             if self.last_command is None:
                 raise ValueError("first IMU sample is not finite")
@@ -151,7 +152,7 @@ class FlightController:
         cmd = ahead[1] if ahead is not None and (ahead[0] is ref or ahead[0] == ref) else self._law_command(ref)
         self._ahead = None
         self._ticks += 1
-        self._pending = ((a0, a1, a2), (g0, g1, g2), cmd)
+        self._pending = (accel_mps2, gyro_radps, cmd)
         self.last_command = cmd
         return cmd
 

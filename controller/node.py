@@ -282,7 +282,9 @@ class FlightNode:
         ctl = self.controller
         if self.scenario is not None:
             ctl.set_reference(self.scenario.reference(t_s, self.trim_u_mps))
-        est, engaged = ctl.estimate, ctl.engaged  # what the law uses at this tick (for the record)
+        recording = self.rows is not None
+        if recording:  # what the law uses at this tick
+            est, engaged = ctl.estimate, ctl.engaged
         used = False
         if m.fields_updated & (UPDATED_ACCEL | UPDATED_GYRO) == UPDATED_ACCEL | UPDATED_GYRO:
             rejected = ctl.rejected_samples
@@ -293,7 +295,7 @@ class FlightNode:
                 cmd = None
         else:  # no new IMU data in this frame: hold the last command
             cmd = ctl.last_command
-        if self.rows is not None:  # recorded once the command is on its way (off the lockstep path)
+        if recording:  # recorded once the command is on its way (off the lockstep path)
             self._pending = (m, est, engaged, cmd, used)
         self.samples += 1
         c = self._controls

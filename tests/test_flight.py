@@ -3,6 +3,8 @@ asserted on the true outputs, on simulated time."""
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from controller.design import build_design
@@ -105,3 +107,23 @@ def test_cli_fly_json_csv_and_plot(tmp_path):
     u = float(rows[-1].split(",")[header.index("u")])
     assert 18.0 < u < 22.0   # absolute, not a deviation from trim
     assert png.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_a_non_finite_imu_sample_holds_the_last_command_and_leaves_the_estimate(design, bad):
+    from controller.flight_controller import FlightController
+
+    ctl = FlightController(design)
+    with pytest.raises(ValueError, match="first IMU sample is not finite"):
+        ctl.command((bad, 0.0, -9.8), (0.0, 0.0, 0.0))   # nothing to hold yet
+    good_accel, good_gyro = (0.1, 0.0, -9.7), (0.0, 0.001, 0.0)
+    for _ in range(3):
+        ctl.step(good_accel, good_gyro)
+    held, before = ctl.last_command, ctl.observer.estimate()
+    for axis in range(6):
+        sample = [*good_accel, *good_gyro]
+        sample[axis] = bad
+        assert ctl.step(tuple(sample[:3]), tuple(sample[3:])) is held
+        assert ctl.observer.estimate() == before
+    assert ctl.rejected_samples == 7
+    assert ctl.step(good_accel, good_gyro) is not None and ctl.observer.estimate() != before
