@@ -166,7 +166,6 @@ class FlightController:
             return
         accel, gyro, cmd = self._pending
         self._pending = None
-        self.law.advance()
         self.estimate = self.observer.update(accel, gyro, cmd.elevator_rad, cmd.aileron_rad,
                                              cmd.thrust_cmd_n, cmd.voltage_v)
         if diverged(self.estimate):
@@ -174,4 +173,7 @@ class FlightController:
             raise FloatingPointError(f"observer diverged (estimate u, v, w = {x[:3].round(1).tolist()} "
                                      f"m/s, p, q, r = {x[3:6].round(1).tolist()} rad/s)")
         ref = self.reference if next_reference is None else next_reference
-        self._ahead = (ref, self._law_command(ref))
+        # the law's integrators over the period just measured, then the next command (during
+        # the warm-up the law has given no command, so it has nothing to advance)
+        ahead = self.law.advance_and_command(self.estimate, ref) if self.engaged else self._trim_command
+        self._ahead = (ref, ahead)

@@ -95,7 +95,8 @@ class ReferenceRates:
 
 
 class UPhiGammaLaw:
-    """One ``step`` per control period; holds the integrator state."""
+    """One ``advance_and_command`` per control period (``command`` alone for another
+    reference in the same period); holds the integrator and reference-model state."""
 
     def __init__(self, design: Design, dt_s: float, integral: bool = True) -> None:
         self.design = design
@@ -104,11 +105,6 @@ class UPhiGammaLaw:
         self._speeds = design.airspeeds_mps
         self._lo, self._hi = float(self._speeds[0]), float(self._speeds[-1])
         self._design_points = design.points
-        # The gains interpolated between the schedule points on a fine airspeed grid, built once.
-        points = [_law_point(p) for p in design.points]
-        self._grid_lo = self._lo
-        n = max(int(round((self._hi - self._lo) / GRID_STEP_MPS)) + 1, 1)
-        self._grid = [self._interpolated(points, self._lo + k * GRID_STEP_MPS) for k in range(n)]
         self.approach = False
         self.rates = ReferenceRates()
         self._flown: tuple[float, float, float] | None = None
@@ -118,33 +114,45 @@ class UPhiGammaLaw:
         Am, Bm = _zoh(nominal.model.A - nominal.model.B @ nominal.K, nominal.model.B @ nominal.G, dt_s)
         # (x_m, z)+ = W (x_m, z, Y, R, 1): x_m+ = Am x_m + Bm (R - Y*), z+ = z + T (Y - Y* - C_c x_m).
         # Both held as floats (one array made per product: cheaper than writing into a buffer).
-        self._advance = {}
+        advance = {}
         for integrate in (False, True):
             W = np.zeros((11, 18))
             W[:8, :8], W[:8, 14:17], W[:8, 17] = Am, Bm, -Bm @ y0
             W[8:, 8:11] = np.eye(3)
             if integrate and integral:
                 W[8:, :8], W[8:, 11:14], W[8:, 17] = -dt_s * nominal.C_c, dt_s * np.eye(3), -dt_s * y0
-            self._advance[integrate] = W
+            advance[integrate] = W
+        # The gains interpolated between the schedule points on a fine airspeed grid, built once,
+        # with the fused advance-and-command products of each grid point (``_fused``).
+        points = [_law_point(p) for p in design.points]
+        self._grid_lo = self._lo
+        n = max(int(round((self._hi - self._lo) / GRID_STEP_MPS)) + 1, 1)
+        self._grid = []
+        for k in range(n):
+            M, dp = self._interpolated(points, self._lo + k * GRID_STEP_MPS)
+            self._grid.append((M, dp, {i: self._fused(M, W) for i, W in advance.items()}))
         self._xz: list[float] = [0.0] * 11   # x_m, z
         self._pending: tuple[tuple, tuple, bool] | None = None
         self._climb: tuple[float, float] | None = None
         self._lift_per_v2 = {a: lift_per_weight_per_v2(design, a) for a in (False, True)}
 
-    def advance(self) -> None:
-        """The integrators (held while an actuator saturates) and the reference model, over the
-        period of the last ``command``."""
-        if self._pending is None:
-            return
-        y, r, saturated = self._pending
-        self._pending = None
-        self._flown = r
-        self._xz = (self._advance[not saturated] @ np.array([*self._xz, *y, *r, 1.0])).tolist()
+    @staticmethod
+    def _fused(M: np.ndarray, W: np.ndarray) -> np.ndarray:
+        """(14, 29): (command, (x_m, z)+) = F (X^, R', w) with w = (x_m, z, Y, R, 1) the
+        advance's vector: the advance W w, and the command [M u0] (X^, R', z+, 1) with
+        z+ = W[8:] w, in one product."""
+        F = np.zeros((14, 29))
+        F[:3, :11] = M[:, :11]
+        F[:3, 11:] = M[:, 11:14] @ W[8:]
+        F[:3, 28] += M[:, 14]
+        F[3:, 11:] = W
+        return F
 
     def _prefilter(self, r: tuple[float, float, float], y: tuple[float, float, float]
                    ) -> tuple[float, float, float]:
         """The flown reference for the coming period: one step from the last towards ``r`` at
-        the rates of ``self.rates`` (kept by ``advance``, so that ``command`` has no effect)."""
+        the rates of ``self.rates`` (kept by ``advance_and_command``, so that ``command`` has no
+        effect)."""
         f0, f1, f2 = y if self._flown is None else self._flown   # start where the aircraft is
         s0, s1, s2 = self._steps
         return (f0 + min(max(r[0] - f0, -s0), s0), f1 + min(max(r[1] - f1, -s1), s1),
@@ -160,9 +168,9 @@ class UPhiGammaLaw:
         self._steps = (rates.u_mps2 * self.dt_s, rates.phi_radps * self.dt_s,
                        rates.gamma_radps * self.dt_s)
 
-    def _point(self, airspeed_mps: float) -> tuple[np.ndarray, PointDesign]:
-        """[M u0] at the grid airspeed nearest ``airspeed_mps``, with the nearest schedule
-        point (for the propeller offsets)."""
+    def _point(self, airspeed_mps: float) -> tuple[np.ndarray, PointDesign, dict[bool, np.ndarray]]:
+        """[M u0] at the grid airspeed nearest ``airspeed_mps``, the nearest schedule point
+        (for the propeller offsets) and the fused products (by integrators running)."""
         k = (airspeed_mps - self._grid_lo) / GRID_STEP_MPS
         i = int(round(k)) if math.isfinite(k) else 0
         return self._grid[min(max(i, 0), len(self._grid) - 1)]
@@ -191,15 +199,41 @@ class UPhiGammaLaw:
 
     def command(self, est: StateEstimate, ref: Reference) -> Command:
         """The command for the coming period from the estimate and the reference. It changes
-        nothing until ``advance``: calling it again (another reference) gives a fresh command."""
-        af = self.design.airframe
-        M, dp = self._point(est.u_mps)
+        nothing until ``advance_and_command``: calling it again (another reference) gives a
+        fresh command."""
+        M, dp, _ = self._point(est.u_mps)
+        y, r, gamma_ref, limit = self._flown_reference(est, ref)
+        de, da, thrust = (M @ np.array([*est[:8], *r, *self._xz[8:], 1.0])).tolist()
+        return self._actuators(est, ref, dp, de, da, thrust, y, r, gamma_ref, limit)
+
+    def advance_and_command(self, est: StateEstimate, ref: Reference) -> Command:
+        """The integrators (held while an actuator saturated) and the reference model over the
+        period of the last command, then ``command``, in one product (the command takes the
+        integrators as the advance leaves them)."""
+        if self._pending is None:
+            return self.command(est, ref)
+        y_last, r_last, saturated = self._pending
+        self._pending = None
+        self._flown = r_last
+        _, dp, fused = self._point(est.u_mps)
+        y, r, gamma_ref, limit = self._flown_reference(est, ref)
+        out = (fused[not saturated] @ np.array([*est[:8], *r, *self._xz, *y_last, *r_last, 1.0])).tolist()
+        self._xz = out[3:]
+        return self._actuators(est, ref, dp, out[0], out[1], out[2], y, r, gamma_ref, limit)
+
+    def _flown_reference(self, est: StateEstimate, ref: Reference
+                         ) -> tuple[tuple[float, float, float], tuple[float, float, float], float, float]:
+        """(Y^, the flown reference R', the flown gamma reference, its limit)."""
         limit = self.gamma_limit_rad(est.u_mps, ref)
         gamma_ref = min(ref.gamma_rad, limit)
         # gamma from the full kinematics (eq. 12 in a bank and with sideslip); u and phi direct.
         y = (est.u_mps, est.phi_rad, est.gamma_rad)
-        r = self._prefilter((ref.u_mps, ref.phi_rad, gamma_ref), y)
-        de, da, thrust = (M @ np.array([*est[:8], *r, *self._xz[8:], 1.0])).tolist()
+        return y, self._prefilter((ref.u_mps, ref.phi_rad, gamma_ref), y), gamma_ref, limit
+
+    def _actuators(self, est: StateEstimate, ref: Reference, dp: PointDesign, de: float, da: float,
+                   thrust: float, y: tuple, r: tuple, gamma_ref: float, limit: float) -> Command:
+        """The law's (dE, dA, F) to elevons and voltage (eq. 5-6, 7, 22, 23)."""
+        af = self.design.airframe
         u_air = max(est.u_mps, 1.0)
         thrust = max(thrust, 0.0)
         _, voltage = voltage_for_thrust_v(self.design, dp.observer.thrust_offset_n,

@@ -255,3 +255,17 @@ def test_next_force_carried_by_the_product_is_the_one_computed_afresh(wing):
         b = fresh.update(accel, gyro, -0.02, 0.0, 1.0, 6.0)
     np.testing.assert_allclose(a[:8], b[:8], rtol=1e-9, atol=1e-9)
     assert abs(a.u_mps - 15.0) > 1.0, "the estimate should have crossed grid points"
+
+
+def test_fused_advance_and_command_is_the_advance_then_the_command():
+    """(command, (x_m, z)+) = F (X^, R', w): the advance (x_m, z)+ = W w, then the command
+    [M u0] (X^, R', z+, 1) on the integrators it leaves."""
+    from controller.law import UPhiGammaLaw
+
+    rng = np.random.default_rng(7)
+    M, W = rng.normal(size=(3, 15)), rng.normal(size=(11, 18))
+    x_hat, r_next, w = rng.normal(size=8), rng.normal(size=3), np.r_[rng.normal(size=17), 1.0]
+    xz = W @ w
+    want = np.r_[M @ np.r_[x_hat, r_next, xz[8:], 1.0], xz]
+    got = UPhiGammaLaw._fused(M, W) @ np.r_[x_hat, r_next, w]
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
