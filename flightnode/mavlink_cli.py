@@ -11,7 +11,7 @@ import json
 import math
 import sys
 
-from flightnode.args import EXIT_USAGE, positive_float
+from flightnode.args import EXIT_USAGE, positive_float, positive_int
 
 
 def _vector3(text: str) -> tuple[float, float, float]:
@@ -229,6 +229,7 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("bench", help="real-time factors of the lockstep loop, its floor, in-process")
     p.add_argument("--duration", type=positive_float, default=60.0, metavar="S", help="simulated seconds (60)")
-    p.add_argument("--repeat", type=int, default=3, help="lockstep runs; the median is reported (3)")
+    p.add_argument("--repeat", type=positive_int, default=5,
+                   help="lockstep-and-floor pairs, and in-process runs; medians reported (5)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)

@@ -203,7 +203,7 @@ def harness(duration_s: float) -> dict:
     return _result(out.stdout, "harness run" + out.stderr)
 
 
-def run(duration_s: float, repeat: int = 5) -> dict:
+def run(duration_s: float, repeat: int = 5, progress=lambda text: None) -> dict:
     """All figures. This VM is noisy, and its noise drifts over seconds, so the lockstep loop
     and the floor are measured in pairs, one right after the other, ``repeat`` times: each
     figure is the median of its runs and the ratio the median of the pairs' ratios."""
@@ -212,11 +212,16 @@ def run(duration_s: float, repeat: int = 5) -> dict:
         ls = lockstep(duration_s)
         fl = floor(duration_s, SPIN_S)
         pairs.append((ls, fl, fl["floor_realtime_factor"] / ls["realtime_factor"]))
+        progress(f"pair {len(pairs)}/{repeat}: lockstep {ls['realtime_factor']:.1f}x, "
+                 f"floor {fl['floor_realtime_factor']:.1f}x, ratio {pairs[-1][2]:.2f}")
     ls = statistics.median_low(p[0]["realtime_factor"] for p in pairs)
     fl = statistics.median_low(p[1]["floor_realtime_factor"] for p in pairs)
     ratio = statistics.median_low(p[2] for p in pairs)
     fb = floor(duration_s, 0.0)
-    ip = [inprocess(duration_s) for _ in range(max(1, repeat))]
+    ip = []
+    for k in range(max(1, repeat)):
+        ip.append(inprocess(duration_s))
+        progress(f"in-process {k + 1}/{repeat}: {ip[-1]['inprocess_realtime_factor']:.1f}x")
     hs = harness(duration_s)
     return {
         "duration_s": duration_s,
@@ -252,6 +257,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--harness", type=float, help=argparse.SUPPRESS)
     p.add_argument("--spin", type=float, default=SPIN_S, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
+    if args.repeat < 1:
+        p.error(f"--repeat must be at least 1, got {args.repeat}")
     if args.echo is not None:
         _echo(args.echo, args.spin)
         return 0
@@ -261,7 +268,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.harness is not None:
         _harness(args.harness)
         return 0
-    r = run(args.duration, args.repeat)
+    r = run(args.duration, args.repeat, progress=lambda text: print(text, file=sys.stderr, flush=True))
     if args.json:
         print(json.dumps(r))
         return 0
