@@ -134,8 +134,7 @@ class FlightController:
         hands it over (or computes it, when the reference is not the one it was computed for).
         The observer's update with this sample waits for :meth:`update`. A sample with a
         non-finite value is not used: the last command is kept (and counted), so that one
-        corrupt sample cannot poison the observer state. The sample is kept as given until
-        :meth:`update`.
+        corrupt sample cannot poison the observer state.
         """
         a0, a1, a2 = accel_mps2
         g0, g1, g2 = gyro_radps
@@ -152,7 +151,7 @@ class FlightController:
         cmd = ahead[1] if ahead is not None and (ahead[0] is ref or ahead[0] == ref) else self._law_command(ref)
         self._ahead = None
         self._ticks += 1
-        self._pending = (accel_mps2, gyro_radps, cmd)
+        self._pending = ((a0, a1, a2), (g0, g1, g2), cmd)   # the values checked, not the caller's objects
         self.last_command = cmd
         return cmd
 

@@ -10,8 +10,11 @@ import gc
 import json
 import math
 import sys
+from typing import Callable, TypeVar
 
 from flightnode.args import EXIT_USAGE, positive_float, positive_int
+
+T = TypeVar("T")
 
 
 def _vector3(text: str) -> tuple[float, float, float]:
@@ -111,12 +114,17 @@ def _say(text: str, stream=sys.stdout) -> None:
     print(text, file=stream, flush=True)
 
 
-def _freeze_start_up_objects() -> None:
-    """Leave what the process built at start-up (airframe, JSBSim, design: it lives as long as
-    the process) out of every later garbage collection: scanning it took 1-2 ms a pass, longer
-    than a lockstep peer spins for an answer before it falls back to blocking waits."""
+def _run_frozen(run: Callable[[], T]) -> T:
+    """``run()`` with what exists before it (airframe, JSBSim, design: built at start-up, used
+    to the end) left out of the garbage collections meanwhile: scanning it took 1-2 ms a
+    pass, longer than a lockstep peer spins for an answer before it falls back to blocking
+    waits. Unfrozen after, for a caller that runs more than one command in a process."""
     gc.collect()
     gc.freeze()
+    try:
+        return run()
+    finally:
+        gc.unfreeze()
 
 
 def cmd_plant(args: argparse.Namespace) -> int:
@@ -130,9 +138,7 @@ def cmd_plant(args: argparse.Namespace) -> int:
     except ValueError as exc:
         _say(f"flightnode plant: error: {exc}", sys.stderr)
         return EXIT_USAGE
-    plant = PlantProcess(opts, status=lambda s: _say("STATUS " + s))
-    _freeze_start_up_objects()
-    result = plant.run()
+    result = _run_frozen(PlantProcess(opts, status=lambda s: _say("STATUS " + s)).run)
     stats = ", ".join(f"{k} {v}" for k, v in result.stats.items())
     _say(f"plant: {result.reason}", sys.stderr if result.exit_code else sys.stdout)
     _say(f"plant: {result.sim_time_s:.2f} s simulated in {result.wall_time_s:.2f} s "
@@ -163,10 +169,9 @@ def cmd_node(args: argparse.Namespace) -> int:
         _say(f"flightnode node: error: {exc}", sys.stderr)
         return EXIT_USAGE
     node = FlightNode(opts, status=lambda s: _say("STATUS " + s))
-    _freeze_start_up_objects()
     if opts.gcs:
         _say(f"node: telemetry to {opts.gcs}")
-    result = node.run()
+    result = _run_frozen(node.run)
     _say(f"node: {result.reason}", sys.stderr if result.exit_code else sys.stdout)
     _say(f"node: answered {result.samples} HIL_SENSOR, {result.rejected_samples} non-finite samples held; "
          "HIL link: " + ", ".join(f"{k} {v}" for k, v in result.stats.items()))

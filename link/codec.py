@@ -155,7 +155,7 @@ def decode_frame(data, start: int, end: int) -> MAVLinkMessage | None:
     elif cls is _ACTUATORS:  # the plant's every tick: its slices written out
         m = cls(values[0], list(values[2:18]), values[18], values[1])
     else:
-        m = cls(*[values[a] if n == 0 else list(values[a:a + n]) for a, n in slices])
+        m = cls(*[values[at] if length == 0 else list(values[at:at + length]) for at, length in slices])
     m._msgbuf = frame
     m._payload = frame[6:-2]  # sic: pymavlink's decode slices the payload from byte 6
     m._crc = crc

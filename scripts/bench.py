@@ -75,7 +75,11 @@ def lockstep(duration_s: float, timeout_s: float = 120.0) -> dict:
 
 
 def _recv(sock: socket.socket, spin_s: float) -> bytes:
-    """Receive, polling without blocking for up to ``spin_s`` first (as the SITL loop does)."""
+    """Receive, polling without blocking for up to ``spin_s`` first (as the SITL loop does).
+
+    Unlike the loop's ``SpinWait``, it does not yield between polls: measured side by side
+    (eight runs of each, alternating), the bare ping-pong is no faster with the yield (62x
+    against 66x, medians), so this is the faster floor."""
     if spin_s > 0.0:
         end = time.monotonic() + spin_s
         sock.setblocking(False)
@@ -205,18 +209,24 @@ def harness(duration_s: float) -> dict:
 
 def run(duration_s: float, repeat: int = 5, progress=lambda text: None) -> dict:
     """All figures. This VM is noisy, and its noise drifts over seconds, so the lockstep loop
-    and the floor are measured in pairs, one right after the other, ``repeat`` times: each
-    figure is the median of its runs and the ratio the median of the pairs' ratios."""
+    and the floor are measured in pairs, one right after the other (in turns, which first),
+    ``repeat`` times: each speed is the median of its runs and ``ratio_to_floor`` the median
+    of the pairs' ratios, not the ratio of the two medians; for an even count, the worse of
+    the two middle values."""
     pairs = []
-    for _ in range(max(1, repeat)):
-        ls = lockstep(duration_s)
-        fl = floor(duration_s, SPIN_S)
+    for k in range(max(1, repeat)):
+        if k % 2:
+            fl = floor(duration_s, SPIN_S)
+            ls = lockstep(duration_s)
+        else:
+            ls = lockstep(duration_s)
+            fl = floor(duration_s, SPIN_S)
         pairs.append((ls, fl, fl["floor_realtime_factor"] / ls["realtime_factor"]))
         progress(f"pair {len(pairs)}/{repeat}: lockstep {ls['realtime_factor']:.1f}x, "
                  f"floor {fl['floor_realtime_factor']:.1f}x, ratio {pairs[-1][2]:.2f}")
     ls = statistics.median_low(p[0]["realtime_factor"] for p in pairs)
     fl = statistics.median_low(p[1]["floor_realtime_factor"] for p in pairs)
-    ratio = statistics.median_low(p[2] for p in pairs)
+    ratio = statistics.median_high(p[2] for p in pairs)
     fb = floor(duration_s, 0.0)
     ip = []
     for k in range(max(1, repeat)):
@@ -242,7 +252,8 @@ def run(duration_s: float, repeat: int = 5, progress=lambda text: None) -> dict:
         "peak_rss_mb": {"plant": max(p[0]["plant_rss_mb"] for p in pairs),
                         "node": max(p[0]["node_rss_mb"] for p in pairs),
                         "inprocess": max(r["inprocess_rss_mb"] for r in ip),
-                        **{f"floor_{k}": v for k, v in pairs[0][1]["floor_rss_mb"].items()}},
+                        **{f"floor_{k}": max(p[1]["floor_rss_mb"][k] for p in pairs)
+                           for k in pairs[0][1]["floor_rss_mb"]}},
     }
 
 

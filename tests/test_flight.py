@@ -117,13 +117,32 @@ def test_a_non_finite_imu_sample_holds_the_last_command_and_leaves_the_estimate(
     with pytest.raises(ValueError, match="first IMU sample is not finite"):
         ctl.command((bad, 0.0, -9.8), (0.0, 0.0, 0.0))   # nothing to hold yet
     good_accel, good_gyro = (0.1, 0.0, -9.7), (0.0, 0.001, 0.0)
-    for _ in range(3):
+    while not ctl.engaged:   # past the warm-up, where every command is the same trim object
         ctl.step(good_accel, good_gyro)
-    held, before = ctl.last_command, ctl.observer.estimate()
+    ctl.step(good_accel, good_gyro)
+    held = ctl.step(good_accel, good_gyro)   # the law's own, a new object each period
+    before = ctl.observer.estimate()
     for axis in range(6):
         sample = [*good_accel, *good_gyro]
         sample[axis] = bad
         assert ctl.step(tuple(sample[:3]), tuple(sample[3:])) is held
         assert ctl.observer.estimate() == before
     assert ctl.rejected_samples == 7
-    assert ctl.step(good_accel, good_gyro) is not None and ctl.observer.estimate() != before
+    assert ctl.step(good_accel, good_gyro) is not held and ctl.observer.estimate() != before
+
+
+def test_the_controller_keeps_the_values_it_checked_not_the_callers_objects(design):
+    """A caller that reuses its buffers between ``command`` and ``update`` cannot slip
+    unchecked values into the observer."""
+    import numpy as np
+
+    from controller.flight_controller import FlightController
+
+    ctl, twin = FlightController(design), FlightController(design)
+    accel, gyro = np.array([0.1, 0.0, -9.7]), np.array([0.0, 0.001, 0.0])
+    ctl.command(accel, gyro)
+    twin.command(tuple(accel), tuple(gyro))
+    accel[:] = math.nan
+    ctl.update()
+    twin.update()
+    assert ctl.observer.estimate() == twin.observer.estimate()

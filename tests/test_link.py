@@ -330,6 +330,8 @@ def test_codec_hil_state_quaternion_is_pymavlinks_frame(t_usec, floats, lat, lon
     args = (t_usec, floats[:4], *floats[4:], lat, lon, alt, vx, vy, vz, ias, tas, xacc, yacc, zacc)
     ref = mav.pack_message(ref_tx, ref_tx.hil_state_quaternion_encode(*args))
     assert codec.pack_hil_state_quaternion(tx, *args) == ref
+    assert (tx.seq, tx.total_packets_sent, tx.total_bytes_sent) == (
+        ref_tx.seq, ref_tx.total_packets_sent, ref_tx.total_bytes_sent)
     assert _same_message(codec.decode_frame(ref, 0, len(ref)), new_mavlink(0, 0).parse_buffer(ref)[0])
 
 

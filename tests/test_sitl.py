@@ -13,6 +13,7 @@ import os
 import re
 import signal
 import socket
+import statistics
 import struct
 import subprocess
 import sys
@@ -443,12 +444,16 @@ def test_fly_stopped_mid_flight_leaves_no_process():
 
 def test_bench_reports_every_figure_as_json():
     """The benchmark's output, not its speed (speed is measured, never asserted in a test)."""
-    out = subprocess.run(CLI + ["bench", "--duration", "2", "--repeat", "1", "--json"], cwd=ROOT,
+    out = subprocess.run(CLI + ["bench", "--duration", "2", "--repeat", "2", "--json"], cwd=ROOT,
                          env=ENV, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     r = json.loads(out.stdout)
     for key in ("realtime_factor", "floor_realtime_factor", "ratio_to_floor",
                 "inprocess_realtime_factor", "harness_realtime_factor"):
         assert r[key] > 0.0
-    assert r["ratio_to_floor"] == pytest.approx(r["floor_realtime_factor"] / r["realtime_factor"])
+    # each pair's ratio is its floor over its lockstep run; the figure is their median
+    for ratio, floor, loop in zip(r["ratio_to_floor_runs"], r["floor_realtime_factor_runs"],
+                                  r["realtime_factor_runs"]):
+        assert ratio == pytest.approx(floor / loop)
+    assert r["ratio_to_floor"] == statistics.median_high(r["ratio_to_floor_runs"])
     assert {"plant", "node", "inprocess"} <= set(r["peak_rss_mb"])
