@@ -1,10 +1,10 @@
-"""Hand-written MAVLink 2 codec of the messages the plant sends every tick or every few.
+"""Hand-written MAVLink 2 codec of the HIL link's messages (the lockstep pair, GPS and truth).
 
 Every IMU tick crosses the HIL link twice, and pymavlink's generic code is most of the cost of
 a crossing (measured on this machine: pack 4 us, ``parse_buffer`` 7 us per frame; HIL_GPS and
 HIL_STATE_QUATERNION, built through ``*_encode`` and packed, 10 us each).  This module packs
-HIL_SENSOR, HIL_ACTUATOR_CONTROLS, HIL_GPS and HIL_STATE_QUATERNION, and decodes the first two,
-with one precompiled ``struct`` each and a C CRC (fastcrc, pymavlink's own CRC back end), and
+and decodes HIL_SENSOR, HIL_ACTUATOR_CONTROLS, HIL_GPS and HIL_STATE_QUATERNION, with one
+precompiled ``struct`` each and a C CRC (fastcrc, pymavlink's own CRC back end), and
 produces exactly what pymavlink does:
 
 * the ``pack_*`` functions take the arguments of pymavlink's ``*_encode``, in its order, and
