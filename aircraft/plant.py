@@ -329,8 +329,7 @@ class WingPlant:
 
     def step(self) -> None:
         """Advance the physics (airframe and rotor) by one step."""
-        if not self.fdm.run():
-            raise PlantError("JSBSim run() failed")
+        self.advance(1)
 
     def advance(self, steps: int) -> None:
         """``steps`` physics steps under the held commands (one call, the hot path)."""

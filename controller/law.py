@@ -22,7 +22,6 @@ climb slope, and the clip is reported in the command.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -32,7 +31,7 @@ from controller.design import (
     Design, PointDesign, lift_per_weight_per_v2, max_climb_slope_rad, stall_limit_rad,
     voltage_for_thrust_v,
 )
-from observer.luenberger import GRID_STEP_MPS, StateEstimate
+from observer.luenberger import StateEstimate, grid_airspeeds, grid_index
 from observer.model import zoh as _zoh
 
 
@@ -103,7 +102,7 @@ class UPhiGammaLaw:
         self.dt_s = dt_s
         self.integral = integral
         self._speeds = design.airspeeds_mps
-        self._lo, self._hi = float(self._speeds[0]), float(self._speeds[-1])
+        self._lo = float(self._speeds[0])
         self._design_points = design.points
         self.approach = False
         self.rates = ReferenceRates()
@@ -125,11 +124,9 @@ class UPhiGammaLaw:
         # The gains interpolated between the schedule points on a fine airspeed grid, built once,
         # with the fused advance-and-command products of each grid point (``_fused``).
         points = [_law_point(p) for p in design.points]
-        self._grid_lo = self._lo
-        n = max(int(round((self._hi - self._lo) / GRID_STEP_MPS)) + 1, 1)
         self._grid = []
-        for k in range(n):
-            M, dp = self._interpolated(points, self._lo + k * GRID_STEP_MPS)
+        for sigma in grid_airspeeds(self._speeds):
+            M, dp = self._interpolated(points, sigma)
             self._grid.append((M, dp, {i: self._fused(M, W) for i, W in advance.items()}))
         self._xz: list[float] = [0.0] * 11   # x_m, z
         self._pending: tuple[tuple, tuple, bool] | None = None
@@ -171,9 +168,7 @@ class UPhiGammaLaw:
     def _point(self, airspeed_mps: float) -> tuple[np.ndarray, PointDesign, dict[bool, np.ndarray]]:
         """[M u0] at the grid airspeed nearest ``airspeed_mps``, the nearest schedule point
         (for the propeller offsets) and the fused products (by integrators running)."""
-        k = (airspeed_mps - self._grid_lo) / GRID_STEP_MPS
-        i = int(round(k)) if math.isfinite(k) else 0
-        return self._grid[min(max(i, 0), len(self._grid) - 1)]
+        return self._grid[grid_index(airspeed_mps, self._lo, len(self._grid))]
 
     def _interpolated(self, points: list[_LawPoint], sigma: float) -> tuple[np.ndarray, PointDesign]:
         """([M u0], nearest schedule point) at ``sigma``, acting on (X^, R, z, 1): trims and

@@ -140,7 +140,8 @@ class FlightNode:
             self.rows = []
             self.shadow = ShadowObserver(design, options.observer)
         self.trim_u_mps = design.nominal.model.trim.u_mps
-        self._dt_s = 1.0 / design.options.imu_rate_hz
+        self._period_usec = round(1e6 / design.options.imu_rate_hz)
+        self._next_ref: tuple[int, Reference] | None = None   # (time_usec, reference) computed ahead
         self.scenario = SCENARIOS[options.scenario] if options.scenario else None
         self.elevon_max_rad = airframe.elevon_max_rad
         self.battery_voltage_v = airframe.battery_voltage_v
@@ -240,7 +241,7 @@ class FlightNode:
                 if mid == MSG_ID_HIL_SENSOR:
                     frame = respond(m)
                     conn.send(frame)
-                    update(self._next_reference())  # observer and next command, while the plant integrates
+                    update(self._next_reference(m.time_usec))  # observer and next command, while the plant integrates
                     if self._pending is not None:
                         self._record_pending()
                     if tlog:
@@ -269,19 +270,25 @@ class FlightNode:
                                          "airspeed_est_mps": round(e.airspeed_mps, 2),
                                          "mode": "armed", "samples": self.samples}))
 
-    def _next_reference(self) -> Reference | None:
-        """The scenario's reference one IMU period after this sample (None: unchanged)."""
+    def _next_reference(self, t_usec: int) -> Reference | None:
+        """The scenario's reference one IMU period after the sample at ``t_usec`` (None:
+        unchanged), kept for the answer to the next sample."""
         if self.scenario is None:
             return None
-        return self.scenario.reference(self.sim_time_s + self._dt_s, self.trim_u_mps)
+        t_next = t_usec + self._period_usec
+        ref = self.scenario.reference(t_next * 1e-6, self.trim_u_mps)
+        self._next_ref = (t_next, ref)
+        return ref
 
     def _respond(self, m) -> bytes:
         """HIL_ACTUATOR_CONTROLS answering one HIL_SENSOR."""
         t_usec = m.time_usec
         self.sim_time_s = t_s = t_usec * 1e-6
         ctl = self.controller
-        if self.scenario is not None:
-            ctl.set_reference(self.scenario.reference(t_s, self.trim_u_mps))
+        if self.scenario is not None:  # computed ahead for this sample's time, or now
+            ahead = self._next_ref
+            ctl.set_reference(ahead[1] if ahead is not None and ahead[0] == t_usec
+                              else self.scenario.reference(t_s, self.trim_u_mps))
         recording = self.rows is not None
         if recording:  # what the law uses at this tick
             est, engaged = ctl.estimate, ctl.engaged

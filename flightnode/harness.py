@@ -95,16 +95,18 @@ def fly_inprocess(design: Design, scenario: Scenario, options: RunOptions = RunO
     n = int(round(scenario.duration_s * imu_rate))
     rows = np.empty((n, len(CSV_COLUMNS)))
     wall0 = time.perf_counter()
+    next_ref = scenario.reference(0.0, trim_u)
     for k in range(n):
         t = k / imu_rate
-        ref = scenario.reference(t, trim_u)
+        ref = next_ref   # computed last tick, for this tick's time
         fc.set_reference(ref)
         truth = plant.truth()
         accel, gyro = imu.sample(*plant.imu_truth())
         est = fc.estimate  # the estimate the law uses at this tick
         sh = shadow.estimate()
         try:
-            cmd = fc.step(accel, gyro, scenario.reference((k + 1) / imu_rate, trim_u))
+            next_ref = scenario.reference((k + 1) / imu_rate, trim_u)
+            cmd = fc.step(accel, gyro, next_ref)
         except FloatingPointError as exc:
             rows = rows[:k]
             log.warning("the flight controller failed at t = %.2f s: %s", t, exc)

@@ -263,7 +263,6 @@ class HilConnection(_SocketOwner):
             log.warning("HIL link %s: queue full, dropped %d oldest messages", self.peer, excess)
 
 
-
 class HilServer(_SocketOwner):
     """Plant side of the HIL link: listens on TCP host:port (PX4's simulator port 4560).
 
@@ -307,7 +306,6 @@ class HilServer(_SocketOwner):
         if not keep_listening:
             self.close()
         return connection
-
 
 
 def connect_with_retry(
@@ -415,7 +413,6 @@ class UdpEndpoint(_SocketOwner):
                     self.remote_address = (sender[0], sender[1])
                 out.extend(msgs)
         return out
-
 
 
 def _address_text(address: tuple) -> str:

@@ -23,6 +23,22 @@ from observer.model import (
 GRID_STEP_MPS = 0.05   # airspeed resolution of the run-time schedule
 
 
+def grid_airspeeds(speeds_mps) -> list[float]:
+    """The run-time schedule's airspeeds: from the first schedule airspeed to the last, every
+    ``GRID_STEP_MPS`` (the observer's and the law's grids)."""
+    lo = float(speeds_mps[0])
+    n = max(int(round((float(speeds_mps[-1]) - lo) / GRID_STEP_MPS)) + 1, 1)
+    return [lo + i * GRID_STEP_MPS for i in range(n)]
+
+
+def grid_index(airspeed_mps: float, lo_mps: float, n: int) -> int:
+    """Index of the grid airspeed nearest ``airspeed_mps`` on a grid of ``n`` from ``lo_mps``,
+    clamped to it; 0 for a non-finite airspeed (a diverged estimate is the caller's to see)."""
+    k = (airspeed_mps - lo_mps) / GRID_STEP_MPS
+    i = int(round(k)) if math.isfinite(k) else 0
+    return min(max(i, 0), n - 1)
+
+
 class StateEstimate(NamedTuple):
     """The observer's output, absolute values, SI, body axes (velocities air-relative).
 
@@ -168,8 +184,7 @@ class LuenbergerObserver:
         self._lo = float(speeds[0])
         # The packed update on a fine airspeed grid, both phases, built once (a few ms): the
         # model interpolated between its schedule neighbours, then packed.
-        n = max(int(round((float(speeds[-1]) - self._lo) / GRID_STEP_MPS)) + 1, 1)
-        grid = [interpolate_point(speeds, points, self._lo + i * GRID_STEP_MPS) for i in range(n)]
+        grid = [interpolate_point(speeds, points, sigma) for sigma in grid_airspeeds(speeds)]
         self._grid = {phase: [step_matrices(p, kind, phase and cruise_gain) for p in grid]
                       for phase in (False, True)}
         self._prop = prop
@@ -187,9 +202,7 @@ class LuenbergerObserver:
     def _step(self) -> tuple[StepMatrices, int]:
         """The update's matrices at the grid airspeed nearest the estimate, and its index."""
         steps = self._grid[self._acquiring == 0]
-        k = (self._zl[0] - self._lo) / GRID_STEP_MPS
-        i = int(round(k)) if math.isfinite(k) else 0   # a diverged estimate is the caller's to see
-        i = min(max(i, 0), len(steps) - 1)
+        i = grid_index(self._zl[0], self._lo, len(steps))
         return steps[i], i
 
     def update(self, accel_mps2: np.ndarray, gyro_radps: np.ndarray, elevator_rad: float,

@@ -510,13 +510,21 @@ class PlantProcess:
 
     # --- commands
     def _accept(self, msg, tick_usec: int) -> bool:
-        """Handle one HIL_ACTUATOR_CONTROLS for the tick at ``tick_usec``; True if it answers it."""
+        """Handle one HIL_ACTUATOR_CONTROLS for the tick at ``tick_usec``; True if it answers it
+        (a rejected command answers it too: the last good command stays applied)."""
         if msg.time_usec != tick_usec:
             self.parser.count_rejected_command(
                 f"HIL_ACTUATOR_CONTROLS for time_usec {msg.time_usec}, expected {tick_usec}")
             return False
+        self._take(msg)
+        return True
+
+    def _take(self, msg) -> None:
+        """The command's controls become the last good command (0 V and neutral if disarmed),
+        or it is counted as rejected and the last good command stays."""
         c = msg.controls
-        # fast path for the common case; link.hil's validator names what is wrong otherwise
+        # fast path for the common case (WING_RANGES, exactly); link.hil's validator names what
+        # is wrong otherwise
         if (math.isfinite(sum(c)) and -1.0 <= c[0] <= 1.0 and -1.0 <= c[1] <= 1.0
                 and 0.0 <= c[2] <= 1.0):
             armed = bool(msg.mode & MAV_MODE_FLAG_SAFETY_ARMED)
@@ -524,14 +532,13 @@ class PlantProcess:
             checked = validate_actuator_controls(msg, 3, WING_RANGES)
             if isinstance(checked, str):
                 self.parser.count_rejected_command(checked + "; holding the last good command")
-                return True  # answered, badly: the last good command stays applied
+                return
             c, armed = checked.controls, checked.armed  # within tolerance, clamped
         if armed:
             self.last_good = self.world.controls_to_actuators(c)
         else:
             self.disarmed_ticks += 1
             self.last_good = FAILSAFE
-        return True
 
     def _lockstep(self) -> None:
         w = self.world
@@ -591,14 +598,7 @@ class PlantProcess:
                 for m in conn.poll(parser):
                     if m.get_msgId() == MSG_ID_HIL_ACTUATOR_CONTROLS and m.time_usec <= w.time_usec:
                         last_heard = now
-                        checked = validate_actuator_controls(m, 3, WING_RANGES)
-                        if isinstance(checked, str):
-                            parser.count_rejected_command(checked + "; holding the last good command")
-                        elif checked.armed:
-                            self.last_good = w.controls_to_actuators(checked.controls)
-                        else:
-                            self.disarmed_ticks += 1
-                            self.last_good = FAILSAFE
+                        self._take(m)
                 if now - last_heard > timeout_s:
                     raise LinkTimeout(f"any HIL_ACTUATOR_CONTROLS from {conn.peer} (free-running)", timeout_s)
                 if now >= target:
