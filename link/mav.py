@@ -135,8 +135,9 @@ class FrameParser:
     Use one parser per stream (TCP connection, UDP socket): it holds the tail of an
     incomplete frame between feeds.
 
-    Clean HIL_SENSOR and HIL_ACTUATOR_CONTROLS frames at the head of a feed are decoded by
-    :mod:`link.codec` into the same pymavlink message objects; every other byte goes through
+    Clean frames of the HIL link's messages (HIL_SENSOR, HIL_ACTUATOR_CONTROLS, HIL_GPS,
+    HIL_STATE_QUATERNION) at the head of a feed are decoded by :mod:`link.codec` into the same
+    pymavlink message objects; every other byte goes through
     pymavlink, so the rejection rules below are unchanged.
 
     Rescanning after a false frame start costs ~5 us per start, so a flood of 0xFD bytes
@@ -188,7 +189,7 @@ class FrameParser:
         good: list[MAVLinkMessage] = []
         expected = self.expected_sysid
         if len(mav.buf) == mav.buf_index:
-            # Nothing pending: the lockstep frames at the head of the data are decoded by
+            # Nothing pending: the HIL frames at the head of the data are decoded by
             # link.codec (7x faster); from the first frame it does not take on, pymavlink parses.
             start, end = 0, len(data)
             while start < end:
