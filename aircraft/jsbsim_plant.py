@@ -17,7 +17,7 @@ from typing import Any
 
 from aircraft.scenario import TURBULENCE_W20_KT, WorldSpec
 from common.earth import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG
-from common.units import M_PER_FT, MPS_PER_KT, N_PER_LBF
+from common.units import M_PER_FT, MPS_PER_KT, N_PER_LBF, PA_PER_PSF
 
 os.environ.setdefault("JSBSIM_DEBUG", "0")  # before the import: silences JSBSim's banner
 import jsbsim  # noqa: E402
@@ -28,7 +28,7 @@ _BASE_PATHS = (
     "forces/fbx-total-lbs", "forces/fby-total-lbs", "forces/fbz-total-lbs",
     "velocities/pi-rad_sec", "velocities/qi-rad_sec", "velocities/ri-rad_sec",
     "simulation/sim-time-sec", "attitude/phi-rad", "attitude/theta-rad", "attitude/psi-rad",
-    "position/h-agl-ft",
+    "position/h-agl-ft", "aero/qbar-psf",
 )
 
 
@@ -79,6 +79,7 @@ class JsbsimPlant:
         self._pi, self._qi, self._ri = (n["velocities/pi-rad_sec"], n["velocities/qi-rad_sec"],
                                         n["velocities/ri-rad_sec"])
         self._time = n["simulation/sim-time-sec"]
+        self._qbar = n["aero/qbar-psf"]
         self._attitude_altitude_nodes = [n[p] for p in ("attitude/phi-rad", "attitude/theta-rad",
                                                         "attitude/psi-rad", "position/h-agl-ft")]
 
@@ -193,6 +194,11 @@ class JsbsimPlant:
                  self._fz.get_double_value() * k),
                 (self._pi.get_double_value(), self._qi.get_double_value(),
                  self._ri.get_double_value()))
+
+    def dynamic_pressure_pa(self) -> float:
+        """1/2 rho V^2 of the air-relative velocity (wind and turbulence included): what a
+        pitot-static probe's differential pressure reads, as PX4's JSBSim bridge takes it."""
+        return self._qbar.get_double_value() * PA_PER_PSF
 
     def attitude_altitude(self) -> tuple[float, float, float, float]:
         """(phi, theta, psi, altitude_m): the part of :meth:`truth` the barometer and the

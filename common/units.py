@@ -14,5 +14,8 @@ RHO_SEA_LEVEL_KGPM3 = 1.225
 M_PER_FT = 0.3048
 N_PER_LBF = 4.4482216152605
 MPS_PER_KT = 0.514444
+PA_PER_PSF = 47.88025898
+"""Pressure: pascal per pound-force per square foot (JSBSim's dynamic pressure)."""
+PA_PER_HPA = 100.0
 KGPM3_PER_SLUGPFT3 = 515.378818
 """Density: kg/m^3 per slug/ft^3."""

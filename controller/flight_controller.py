@@ -12,6 +12,10 @@ airframe's pieces fit (its flight stack builds them, ``controller.stack``):
   ``hold_reference()``; a command is a tuple whose first items are the actuators in the
   airframe's channel order, physical units;
 * ``divergence(estimate) -> str | None``: why an estimate is no longer an aircraft's state.
+
+A law may also take air data (``air_data(sample)``: a pitot's differential pressure with the
+static pressure and temperature, :class:`AirData`); it is handed each sample received before
+the update that computes the next command. A law without it ignores them.
 """
 
 from __future__ import annotations
@@ -19,9 +23,18 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 log = logging.getLogger(__name__)
+
+
+class AirData(NamedTuple):
+    """A HIL_SENSOR's air data: differential pressure (pitot), static pressure (hPa) and
+    temperature (deg C)."""
+
+    diff_pressure_hpa: float
+    abs_pressure_hpa: float
+    temperature_degc: float
 
 
 class ShadowObserver:
@@ -77,6 +90,7 @@ class FlightController:
         self._warm_up_ticks = warm_up_ticks
         self._ticks = 0
         self._hold_command = law.hold_command()
+        self._air_data: Callable[[AirData], None] | None = getattr(law, "air_data", None)
 
     @property
     def engaged(self) -> bool:
@@ -85,6 +99,11 @@ class FlightController:
 
     def set_reference(self, ref: Any) -> None:
         self.reference = ref
+
+    def air_data(self, sample: AirData) -> None:
+        """An air-data sample for the law (if it takes them), used by the next update."""
+        if self._air_data is not None:
+            self._air_data(sample)
 
     def step(self, accel_mps2: Sequence[float], gyro_radps: Sequence[float],
              next_reference: Any = None) -> Any:

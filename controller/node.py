@@ -35,13 +35,14 @@ from common.earth import HOME_ALT_M
 from common.errors import InputError
 from common.stop import Stop, raise_stop_on_signals, restore_signals
 from controller.design_store import obtain_design, read_design
+from controller.flight_controller import AirData
 from link.channels import encoder
 from link.codec import pack_hil_actuator_controls
 from link.contract import (
     ARMED_MODE, EXIT_FAILED, EXIT_LINK_FAILURE, EXIT_OK, HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP,
     MAV_AUTOPILOT_GENERIC, MAV_STATE_ACTIVE, MAV_STATE_POWEROFF, MSG_ID_HEARTBEAT, MSG_ID_HIL_GPS,
     MSG_ID_HIL_SENSOR, N_CONTROLS, NODE_COMPONENT_ID, NODE_SYSTEM_ID, PLANT_SYSTEM_ID,
-    UPDATED_ACCEL, UPDATED_GYRO,
+    UPDATED_ACCEL, UPDATED_DIFF_PRESSURE, UPDATED_GYRO,
 )
 from link.hil import pack_heartbeat
 from link.mav import FrameParser, new_mavlink, pack_message
@@ -199,6 +200,7 @@ class FlightNode:
 
     def _write_record(self, code: int, reason: str) -> None:
         meta = {"exit_code": code, "reason": reason, "observer": self.observer_kind,
+                "law": self.options.law or self.stack.laws[0],
                 "shadow": self.shadow.kind if self.shadow else None, "scenario": self.options.scenario,
                 "samples": self.samples, "rejected_samples": self.controller.rejected_samples}
         try:
@@ -299,6 +301,8 @@ class FlightNode:
                 cmd = None
         else:  # no new IMU data in this frame: hold the last command
             cmd = ctl.last_command
+        if m.fields_updated & UPDATED_DIFF_PRESSURE:  # a pitot: for the update after this answer
+            ctl.air_data(AirData(m.diff_pressure, m.abs_pressure, m.temperature))
         if recording:  # recorded once the command is on its way (off the lockstep path)
             self._pending = (m, est, engaged, cmd, used)
         self.samples += 1

@@ -20,6 +20,7 @@ import numpy as np
 
 from aircraft.registry import AirframeDescription
 from aircraft.scenario import Scenario
+from controller.flight_controller import AirData
 from sitl.sensors import ImuSpec
 from sitl.world import World, WorldOptions
 
@@ -37,6 +38,7 @@ class RunOptions:
     thrust_scale: float = 1.0        # plant propeller thrust = table x this (model error)
     physics_rate_hz: float = 1000.0
     law: str | None = None           # None: the stack's default
+    pitot: bool = False              # a pitot fitted (the world's air data reach the law)
 
 
 @dataclass
@@ -50,6 +52,7 @@ class FlightLog:
     sim_time_s: float
     wall_time_s: float
     imu_rate_hz: float
+    law: str = ""                    # the law flown (the stack's name of it)
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.columns[name]
@@ -70,7 +73,7 @@ def world_options(airframe: AirframeDescription, stack: Any, design: Any, scenar
                         turbulence=w.turbulence, seed=options.seed,
                         initial_deviation=w.initial_deviation, altitude_m=w.altitude_m,
                         imu=options.imu, thrust_scale=options.thrust_scale,
-                        accel_bias_mps2=options.accel_bias_mps2)
+                        accel_bias_mps2=options.accel_bias_mps2, pitot=options.pitot)
 
 
 def fly_inprocess(airframe: AirframeDescription, design: Any, scenario: Scenario,
@@ -99,6 +102,9 @@ def fly_inprocess(airframe: AirframeDescription, design: Any, scenario: Scenario
         fc.set_reference(ref)
         truth = plant.truth()
         accel, gyro = world.imu_sample()
+        air = world.air_data()   # a pitot's sample with this tick's, when one is fitted
+        if air is not None:
+            fc.air_data(AirData(*air))
         est = fc.estimate  # the estimate the law uses at this tick
         sh = shadow.estimate() if shadow is not None else None
         try:
@@ -123,4 +129,5 @@ def fly_inprocess(airframe: AirframeDescription, design: Any, scenario: Scenario
     columns = {c: rows[:, i] for i, c in enumerate(stack.log_columns)}
     return FlightLog(columns=columns, scenario=scenario, observer=observer,
                      shadow=shadow.kind if shadow is not None else "none",
-                     sim_time_s=len(rows) / imu_rate, wall_time_s=wall, imu_rate_hz=imu_rate)
+                     sim_time_s=len(rows) / imu_rate, wall_time_s=wall, imu_rate_hz=imu_rate,
+                     law=options.law or stack.laws[0])

@@ -99,6 +99,9 @@ def _add_world(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", default=None,
                    help="scenario whose initial state and atmosphere the plant applies")
     p.add_argument("--record", default=None, metavar="FILE", help="truth per tick to FILE (.npz or .csv)")
+    p.add_argument("--pitot", action="store_true",
+                   help="fit a pitot-static probe: HIL_SENSOR carries its differential pressure "
+                        "(1 Pa noise, with the barometer at 50 Hz)")
 
 
 def _world_options(args: argparse.Namespace):
@@ -110,7 +113,7 @@ def _world_options(args: argparse.Namespace):
     return WorldOptions(airframe=args.airframe, airspeed_mps=args.airspeed, imu_rate_hz=args.imu_rate,
                         physics_rate_hz=args.physics_rate, wind_ned_mps=wind, turbulence=turb,
                         seed=args.seed, initial_deviation=world.initial_deviation if world else (),
-                        altitude_m=world.altitude_m if world else 100.0)
+                        altitude_m=world.altitude_m if world else 100.0, pitot=args.pitot)
 
 
 def _say(text: str, stream=sys.stdout) -> None:
@@ -185,7 +188,7 @@ def cmd_sitl(args: argparse.Namespace) -> int:
                           gcs=args.gcs, scenario=args.scenario, duration_s=args.duration,
                           speed=None if args.lockstep else args.speed, wind=args.wind,
                           turbulence=args.turbulence, seed=args.seed, tlog=args.log,
-                          record=args.record, timeout_s=args.timeout)
+                          record=args.record, law=args.law, pitot=args.pitot, timeout_s=args.timeout)
     try:
         check(opts)
     except ValueError as exc:
@@ -237,6 +240,8 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--log", default=None, metavar="FILE.tlog")
     p.add_argument("--record", default=None, metavar="FILE")
     p.add_argument("--timeout", type=positive_float, default=3.0, metavar="S")
+    p.add_argument("--law", default=None, help="the node's control law (default: the airframe's)")
+    p.add_argument("--pitot", action="store_true", help="fit the plant with a pitot-static probe")
     p.set_defaults(func=cmd_sitl)
 
     p = sub.add_parser("bench", help="real-time factors of the lockstep loop, its floor, in-process; "

@@ -102,7 +102,8 @@ def _run_children(airframe: AirframeDescription, design: Any, design_file: Path,
                        "--imu-rate", repr(stack.imu_rate_hz(design)),
                        "--physics-rate", repr(options.physics_rate_hz),
                        "--record", plant_record, "--timeout", repr(mav.timeout_s),
-                       "--connect-timeout", repr(mav.start_timeout_s), "--status", "0.5")
+                       "--connect-timeout", repr(mav.start_timeout_s), "--status", "0.5",
+                       *(("--pitot",) if options.pitot else ()))
     out = io.StringIO()  # the children's stdout, shown only when something fails
     plant = node = None
     previous = None
@@ -184,4 +185,5 @@ def merge_records(plant_path: str, node_path: str, airframe: AirframeDescription
             columns[c] = truth[stack.log_from_plant.get(c, c)]
     return FlightLog(columns=columns, scenario=scenario, observer=node_meta["observer"],
                      shadow=node_meta["shadow"], sim_time_s=len(ticks) / rate,
-                     wall_time_s=float(plant_meta["wall_time_s"]), imu_rate_hz=rate)
+                     wall_time_s=float(plant_meta["wall_time_s"]), imu_rate_hz=rate,
+                     law=node_meta.get("law") or stack.laws[0])

@@ -4,9 +4,10 @@ PX4's simulator API over MAVLink 2. The plant listens on TCP (127.0.0.1:4560 by 
 node connects and says HEARTBEAT first. Then, every IMU tick (250 Hz by default, physics at
 1 kHz), the plant sends HIL_SENSOR (#107) with ``time_usec`` = simulated time and honest
 ``fields_updated`` bits (accelerometer: specific force in body FRD, -9.81 m/s^2 on z at rest;
-gyroscope: body rates; magnetometer and barometer at their own rates; never a differential
-pressure: the airframes have no pitot), HIL_GPS (#113) at 10 Hz and HIL_STATE_QUATERNION (#115),
-the truth, for logs and tests only. The node answers each HIL_SENSOR with one
+gyroscope: body rates; magnetometer and barometer at their own rates; a differential pressure,
+``diff_pressure`` in hPa with its bit, only when the plant was started with a pitot fitted
+(``--pitot``), sampled with the barometer; without one the bit is never set), HIL_GPS (#113) at
+10 Hz and HIL_STATE_QUATERNION (#115), the truth, for logs and tests only. The node answers each HIL_SENSOR with one
 HIL_ACTUATOR_CONTROLS (#93) for that ``time_usec``: ``mode`` bit 128 = armed, ``flags`` bit 1 =
 lockstep. The plant steps only when the answer has come; every wait is bounded. A normal end of
 run is a HEARTBEAT from the plant in MAV_STATE_POWEROFF.

@@ -40,7 +40,8 @@ from link.contract import (
     EXIT_FAILED, EXIT_LINK_FAILURE, EXIT_OK, EXIT_USAGE, IMU_ONLY, MAV_AUTOPILOT_INVALID,
     MAV_MODE_FLAG_SAFETY_ARMED, MAV_STATE_POWEROFF, MAV_TYPE_GENERIC, MSG_ID_HEARTBEAT,
     MSG_ID_HIL_ACTUATOR_CONTROLS, NODE_SYSTEM_ID, PLANT_COMPONENT_ID, PLANT_SYSTEM_ID,
-    UPDATED_ABS_PRESSURE, UPDATED_MAG, UPDATED_PRESSURE_ALT, UPDATED_TEMPERATURE,
+    UPDATED_ABS_PRESSURE, UPDATED_DIFF_PRESSURE, UPDATED_MAG, UPDATED_PRESSURE_ALT,
+    UPDATED_TEMPERATURE,
 )
 from link.hil import pack_heartbeat, pack_hil_gps, pack_hil_state_quaternion, validate_actuator_controls
 from link.mav import FrameParser, new_mavlink
@@ -275,15 +276,18 @@ class PlantProcess:
             phi, theta, psi, altitude_m = w.plant.attitude_altitude()
             flags = IMU_ONLY
             mag = (0.0, 0.0, 0.0)
-            pressure = pressure_alt = temperature = 0.0
+            pressure = pressure_alt = temperature = diff_pressure = 0.0
             if baro:
                 pressure, pressure_alt, temperature = w.baro(altitude_m)
                 flags |= UPDATED_ABS_PRESSURE | UPDATED_PRESSURE_ALT | UPDATED_TEMPERATURE
+                if w.pitot_due():
+                    diff_pressure = w.diff_pressure_hpa()
+                    flags |= UPDATED_DIFF_PRESSURE
             if mag_due:
                 mag = w.mag(attitude_quaternion(phi, theta, psi))
                 flags |= UPDATED_MAG
             conn.send(pack_hil_sensor(mav, t_usec, accel[0], accel[1], accel[2], gyro[0], gyro[1],
-                                      gyro[2], mag[0], mag[1], mag[2], pressure, 0.0, pressure_alt,
+                                      gyro[2], mag[0], mag[1], mag[2], pressure, diff_pressure, pressure_alt,
                                       temperature, flags, 0))
         gps, truth_due = w.gps_due(), w.truth_due()
         if not (gps or truth_due):

@@ -51,6 +51,8 @@ class SessionOptions:
     seed: int = 0
     tlog: str | None = None
     record: str | None = None
+    law: str | None = None                   # the node's control law (None: the airframe's)
+    pitot: bool = False                      # a pitot fitted on the plant
     timeout_s: float = 3.0
     start_timeout_s: float = 60.0
     stop_grace_s: float = 5.0
@@ -148,6 +150,8 @@ def _plant_argv(o: SessionOptions) -> list[str]:
             argv += [flag, str(value)]
     if o.wind is not None:
         argv += ["--wind", ",".join(str(v) for v in o.wind)]
+    if o.pitot:
+        argv += ["--pitot"]
     return argv
 
 
@@ -157,7 +161,7 @@ def _node_argv(o: SessionOptions, hil: str) -> list[str]:
             "--timeout", str(o.timeout_s), "--status", str(o.status_interval_s)]
     if o.speed is not None:
         argv += ["--spin", "0"]  # free-running: the plant paces, no need to burn a core
-    for flag, value in (("--scenario", o.scenario), ("--log", o.tlog)):
+    for flag, value in (("--scenario", o.scenario), ("--log", o.tlog), ("--law", o.law)):
         if value is not None:
             argv += [flag, str(value)]
     return argv

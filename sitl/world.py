@@ -23,6 +23,7 @@ from common.earth import (
     EARTH_RADIUS_M, HOME_ALT_M, LAPSE_RATE_KPM, MAG_NED_GAUSS, SEA_LEVEL_PRESSURE_HPA,
     SEA_LEVEL_TEMPERATURE_K,
 )
+from common.units import PA_PER_HPA
 from link.hil import GpsFix
 from sitl.sensors import ImuModel, ImuSpec
 
@@ -40,6 +41,10 @@ class SensorSpec:
     gps_vertical_sigma_m: float = 3.0
     gps_correlation_time_s: float = 60.0
     gps_velocity_noise_mps: float = 0.1
+    # The pitot (fitted with WorldOptions.pitot): its differential pressure is sampled with the
+    # barometer, with PX4 SITL's noise (0.01 hPa, the JSBSim bridge's and the Gazebo plugin's
+    # default diff_pressure_stddev).
+    pitot_noise_pa: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -61,6 +66,7 @@ class WorldOptions:
     sensors: SensorSpec = field(default_factory=SensorSpec)
     thrust_scale: float = 1.0                # the plant's thrust over its propulsion model's
     accel_bias_mps2: tuple[float, float, float] | None = None   # None: drawn from the seed
+    pitot: bool = False                      # a pitot-static probe fitted (HIL_SENSOR diff_pressure)
 
     def __post_init__(self) -> None:
         for name in ("imu_rate_hz", "physics_rate_hz", "truth_rate_hz", "airspeed_mps",
@@ -116,6 +122,7 @@ class World:
                             None if options.accel_bias_mps2 is None
                             else np.array(options.accel_bias_mps2))
         self._rng = np.random.default_rng([options.seed, 1])  # baro, mag, GPS: own stream
+        self._pitot_rng = np.random.default_rng([options.seed, 2])  # the pitot's: fitted or not, the rest is the same
         s = options.sensors
         # (period in ticks, phase): each slow sensor on its own tick, as unsynchronised sensors
         # are, so that no tick does the work of all of them (it delays the node's next sample)
@@ -161,6 +168,10 @@ class World:
     def gps_due(self) -> bool:
         return self.tick % self._gps[0] == self._gps[1]
 
+    def pitot_due(self) -> bool:
+        """A pitot is fitted and samples at this tick (with the barometer)."""
+        return self.options.pitot and self.baro_due()
+
     def truth_due(self) -> bool:
         """Whether this tick sends the truth (HIL_STATE_QUATERNION)."""
         return self.tick % self._truth[0] == self._truth[1]
@@ -174,6 +185,20 @@ class World:
         pressure += self.options.sensors.baro_noise_hpa * self._rng.standard_normal()
         pressure_alt = (1.0 - (pressure / SEA_LEVEL_PRESSURE_HPA) ** 0.190263) * 44330.8
         return pressure, pressure_alt, temp_k - 273.15
+
+    def diff_pressure_hpa(self) -> float:
+        """The pitot's differential pressure (hPa, as HIL_SENSOR carries it): the dynamic
+        pressure of the air-relative velocity plus white noise (PX4's JSBSim bridge's model)."""
+        noise = self.options.sensors.pitot_noise_pa * float(self._pitot_rng.standard_normal())
+        return (self.plant.dynamic_pressure_pa() + noise) / PA_PER_HPA
+
+    def air_data(self) -> tuple[float, float, float] | None:
+        """(differential pressure hPa, static pressure hPa, temperature degC) of this tick when
+        the pitot samples, else None: what HIL_SENSOR carries with its diff-pressure bit."""
+        if not self.pitot_due():
+            return None
+        pressure, _, temperature = self.baro(self.plant.attitude_altitude()[3])
+        return self.diff_pressure_hpa(), pressure, temperature
 
     def mag(self, quaternion: tuple[float, float, float, float]) -> tuple[float, float, float]:
         """Earth field in body axes (gauss) plus white noise, at the attitude ``quaternion``

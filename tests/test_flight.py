@@ -144,3 +144,33 @@ def test_the_controller_keeps_the_values_it_checked_not_the_callers_objects(desi
     ctl.update()
     twin.update()
     assert ctl.observer.estimate() == twin.observer.estimate()
+
+
+def test_air_data_reach_a_law_that_takes_them_and_no_other(design):
+    """A pitot's samples go to the law's ``air_data`` when it has one (the baseline's), and are
+    ignored by a law without (ours)."""
+    from controller.flight_controller import AirData, FlightController
+
+    class Recording:
+        def __init__(self):
+            self.samples = []
+
+        def hold_reference(self):
+            return None
+
+        def hold_command(self):
+            return None
+
+        def air_data(self, sample):
+            self.samples.append(sample)
+
+    law = Recording()
+    ctl = FlightController(_Estimator(), law, 0, lambda e: None)
+    ctl.air_data(AirData(1.3, 1000.0, 15.0))
+    assert law.samples == [AirData(1.3, 1000.0, 15.0)]
+    STACK.controller(design).air_data(AirData(1.3, 1000.0, 15.0))   # ours: nothing to take it
+
+
+class _Estimator:
+    def estimate(self):
+        return None

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from sitl.sensors import ImuModel, ImuSpec
@@ -15,3 +17,30 @@ def test_error_is_what_sample_adds_across_blocks():
         sa, sg = b.sample(truth_a, truth_g)
         assert np.array_equal(sa, truth_a + ea) and np.array_equal(sg, truth_g + eg)
     assert np.array_equal(a.accel_bias, b.accel_bias) and np.array_equal(a.gyro_bias, b.gyro_bias)
+
+
+def test_a_pitot_reads_the_dynamic_pressure_with_the_barometer_and_changes_nothing_else():
+    """The option fits a pitot (HIL_SENSOR diff_pressure): sampled with the barometer (50 Hz),
+    1/2 rho V^2 of the air-relative speed plus 1 Pa of noise, so that the true airspeed
+    computed from it with the barometer's pressure and temperature is the plant's within its
+    noise (dV = dp / (rho V), 0.055 m/s at 15 m/s); without it no sample is taken and the
+    other sensors are the same sample for sample."""
+    from sitl.world import World, WorldOptions
+
+    def tas_mps(dp_hpa: float, p_hpa: float, temperature_degc: float) -> float:
+        return math.sqrt(2.0 * dp_hpa * 100.0 * 287.05 * (temperature_degc + 273.15) / (p_hpa * 100.0))
+
+    fitted, bare = World(WorldOptions(pitot=True, seed=5)), World(WorldOptions(seed=5))
+    errors = []
+    for k in range(250):
+        air = fitted.air_data()
+        assert bare.air_data() is None
+        assert (air is not None) == (k % 5 == 0)
+        if air is not None:
+            errors.append(tas_mps(*air) - fitted.plant.truth().airspeed_mps)
+        assert fitted.imu_sample() == bare.imu_sample()
+        for w in (fitted, bare):
+            w.apply((w.start.elevator_rad, w.start.elevator_rad, w.start.voltage_v))
+            w.advance()
+    assert len(errors) == 50
+    assert abs(np.mean(errors)) < 0.03 and 0.03 < np.std(errors) < 0.09

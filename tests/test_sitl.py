@@ -295,9 +295,11 @@ def test_session_child_death_stops_the_other_and_fails():
     assert _processes_mentioning(f"127.0.0.1:{port}") == []
 
 
-def test_plant_frames_follow_the_contract():
-    """HIL_SENSOR every tick on a 4 ms time_usec grid with honest bits; GPS 10 Hz; truth 50 Hz."""
-    plant, port = start_plant("--duration", "0.2")
+@pytest.mark.parametrize("pitot", [False, True])
+def test_plant_frames_follow_the_contract(pitot: bool):
+    """HIL_SENSOR every tick on a 4 ms time_usec grid with honest bits; GPS 10 Hz; truth 50 Hz;
+    a differential pressure only with a pitot fitted, with the barometer, its dynamic pressure."""
+    plant, port = start_plant("--duration", "0.2", *(("--pitot",) if pitot else ()))
     fake = FakeNode(port)
     fake.send(pack_heartbeat(fake.mav, 1, 0, 128, 0, 4))
     seen: list = []
@@ -316,10 +318,15 @@ def test_plant_frames_follow_the_contract():
     assert times == [4000 * k for k in range(50)]
     for k, m in enumerate(sensors):
         assert m.fields_updated & 0b111111 == 0b111111            # accel + gyro every tick
-        assert not m.fields_updated & (1 << 10)                    # never differential pressure
-        # baro and mag at 50 Hz, each on its own tick of the five
+        # baro and mag at 50 Hz, each on its own tick of the five; the pitot with the baro
         assert bool(m.fields_updated & (1 << 9)) == (k % 5 == 0)
         assert bool(m.fields_updated & 0b111000000) == (k % 5 == 1)
+        assert bool(m.fields_updated & (1 << 10)) == (pitot and k % 5 == 0)
+        if not m.fields_updated & (1 << 10):
+            assert m.diff_pressure == 0.0
+    if pitot:   # 1/2 rho V^2 at 15 m/s and 266 m above sea level: 1.34 hPa, 1 Pa of noise
+        dp = [m.diff_pressure for m in sensors if m.fields_updated & (1 << 10)]
+        assert len(dp) == 10 and all(1.30 < p < 1.38 for p in dp)
     assert -10.2 < sensors[0].zacc < -9.3                      # specific force at trim, FRD
     assert sum(m.get_msgId() == 113 for m in seen) == 2           # HIL_GPS at 10 Hz
     assert sum(m.get_msgId() == 115 for m in seen) == 10          # truth at 50 Hz
