@@ -17,6 +17,7 @@ from typing import Any
 
 from aircraft.registry import AirframeDescription
 from aircraft.scenario import Scenario
+from common.errors import InputError
 from controller.flight_controller import FlightController, ShadowObserver
 
 
@@ -34,6 +35,9 @@ class FlightStack(ABC):
       it when it is not the same (a MAVLink flight's log merges the two processes' records);
     * ``node_record_columns``: the columns of the flight node's per-tick record;
     * ``sweeps``: scenarios that are series of in-process flights, name -> description.
+
+    A law's own parameters are optional (``law_report``): a stack without them refuses the
+    command in one line.
     """
 
     estimators: tuple[str, ...] = ()
@@ -146,3 +150,11 @@ class FlightStack(ABC):
     @abstractmethod
     def sweep_plot(self, report: dict, path: str) -> None:
         """The figure of a sweep, as a PNG."""
+
+    # --- optional: a law's parameters -------------------------------------------------------------
+    def law_report(self, design: Any, law: str) -> dict:
+        """What ``flightnode design --law LAW --json`` prints of a law that is not the design's."""
+        raise InputError(f"law {law!r}: this airframe's laws have no parameters of their own")
+
+    def law_text(self, report: dict) -> str:
+        raise InputError("this airframe's laws have no parameters of their own")

@@ -52,6 +52,11 @@ def cmd_design(args: argparse.Namespace) -> int:
     design = obtain_design(airframe, stack, options, compute_here=True)
     if args.out:
         write_design(Path(args.out), airframe, stack, design)
+    if args.law is not None and args.law != stack.laws[0]:
+        stack.controller(design, None, args.law)   # an unknown law refused in one line
+        report = stack.law_report(design, args.law)
+        print(json.dumps(report) if args.json else stack.law_text(report))
+        return 0
     report = stack.design_report(design)
     if args.json:
         print(json.dumps(report))
@@ -80,6 +85,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="slowest allowed closed-loop real part, 1/s (default: the airframe's)")
     p.add_argument("--out", metavar="FILE.npz", default=None,
                    help="also write the design to FILE, for `flightnode node --design FILE`")
+    p.add_argument("--law", default=None,
+                   help="print the parameters of this law instead of the design's gains (the wing: "
+                        "px4 prints the tuned PX4 parameter set, px4-default PX4's defaults with the "
+                        "airframe's set-up)")
     p.add_argument("--options-json", default=None, help=argparse.SUPPRESS)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_design)

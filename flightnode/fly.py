@@ -37,6 +37,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
     design = obtain_design(airframe, stack, stack.design_options(method=args.design,
                                                                  airspeed_mps=args.airspeed),
                            compute_here=True)
+    stack.controller(design, args.observer, args.law)   # an unknown law is refused here, in one line
     if args.scenario in stack.sweeps:
         return _cmd_sweep(args, airframe, stack, design)
     scenario = scenarios[args.scenario]
@@ -46,7 +47,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
             print(f"\r  flying {scenario.name}: {t:5.1f} / {total:.0f} s", end="", file=sys.stderr, flush=True)
 
     from flightnode.harness import RunOptions, fly_inprocess
-    options = RunOptions(observer=args.observer, seed=args.seed)
+    options = RunOptions(observer=args.observer, seed=args.seed, law=args.law, pitot=args.pitot)
     if args.in_process:
         log = fly_inprocess(airframe, design, scenario, options, progress=progress)
     else:
@@ -64,6 +65,8 @@ def cmd_fly(args: argparse.Namespace) -> int:
     report = stack.evaluate(log, design)
     report["design"] = stack.design_label(design)
     report["transport"] = "in-process" if args.in_process else "mavlink"
+    report["law"] = log.law
+    report["pitot"] = args.pitot
     if args.csv:
         log.write_csv(args.csv)
     if args.plot:
@@ -84,6 +87,7 @@ def _cmd_sweep(args: argparse.Namespace, airframe: Any, stack: Any, design: Any)
     from flightnode.harness import RunOptions, fly_inprocess
 
     def fly(scenario: Any, **run_options: Any) -> Any:
+        run_options = {"law": args.law, "pitot": args.pitot, **run_options}
         return fly_inprocess(airframe, design, scenario, RunOptions(**run_options))
 
     report = stack.run_sweep(args.scenario, design, fly, args.seed,
@@ -113,6 +117,11 @@ def add_fly(sub: argparse._SubParsersAction) -> None:
                         "not have lists them)")
     p.add_argument("--design", default=None, metavar="METHOD",
                    help="design method (default: the airframe's)")
+    p.add_argument("--law", default=None,
+                   help="the control law (default: the airframe's first; the wing: ours, px4, "
+                        "px4-default, a px4 law with :NAME=VALUE,... PX4 parameters on top)")
+    p.add_argument("--pitot", action="store_true",
+                   help="fit a pitot-static probe (HIL_SENSOR diff_pressure); the px4 laws fly on it")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE.png")

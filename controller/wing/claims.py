@@ -66,6 +66,23 @@ def safety(log, design: Design) -> dict:
             "completed": bool(log.sim_time_s >= log.scenario.duration_s - 1e-6)}
 
 
+def effort(log, design: Design) -> dict:
+    """What the flight cost: the RMS rate of the two elevons (true surface positions, after
+    the first second) and the battery energy, the integral of V I with the motor current of
+    eq. 10, I = (V - omega / Kv) / R, from the true voltage and rotor speed."""
+    t = log["t_s"]
+    if len(t) < 2:
+        return {"elevon_rate_rms_radps": math.nan, "energy_wh": math.nan}
+    dt = float(t[1] - t[0])
+    w = t[1:] > 1.0
+    rates = np.concatenate([np.diff(log["delta_left_rad"])[w], np.diff(log["delta_right_rad"])[w]]) / dt
+    motor = design.params.motor
+    volts = log["voltage_v"]
+    current = (volts - log["omega_radps"] / motor.kv_radps_per_v) / motor.resistance_ohm
+    return {"elevon_rate_rms_radps": math.sqrt(mean(rates ** 2)),
+            "energy_wh": float(np.sum(volts * current) * dt / 3600.0)}
+
+
 def evaluate(log, design: Design) -> dict:
     """Metrics and the scenario's claims; ``passed`` when every claim held."""
     safe = safety(log, design)
@@ -109,7 +126,7 @@ def evaluate(log, design: Design) -> dict:
     return {"scenario": log.scenario.name, "observer": log.observer,
             "passed": all(c.ok for c in claims), "claims": [c.as_dict() for c in claims],
             "steps": steps, "steady_errors": errors, "estimation": estimation_metrics(log),
-            "tracking_rms": tracking_rms(log, OUTPUTS), "safety": safe,
+            "tracking_rms": tracking_rms(log, OUTPUTS), "safety": safe, "effort": effort(log, design),
             "sim_time_s": log.sim_time_s, "wall_time_s": log.wall_time_s,
             "realtime_factor": log.sim_time_s / max(log.wall_time_s, 1e-9)}
 
@@ -119,7 +136,9 @@ def summary(report: dict) -> str:
     claims."""
     deg = math.degrees
     over = {"mavlink": ", over MAVLink", "in-process": ", in-process"}.get(report.get("transport"), "")
-    out = [f"Scenario {report['scenario']} ({report['observer']} observer flying{over}): "
+    law = f"law {report['law']}, " if "law" in report else ""
+    pitot = ", pitot fitted" if report.get("pitot") else ""
+    out = [f"Scenario {report['scenario']} ({law}{report['observer']} observer flying{pitot}{over}): "
            f"{report['sim_time_s']:.1f} s simulated in {report['wall_time_s']:.1f} s "
            f"({report['realtime_factor']:.1f}x real time)", ""]
     rows = [(s["segment"], s["output"], f"{s['step']:+.3f}", f"{s['settling_time_s']:.2f}",
@@ -130,10 +149,14 @@ def summary(report: dict) -> str:
             for e in report["steady_errors"]]
     out += [table(rows, ("segment", "steady e_u (m/s)", "e_phi (deg)", "e_gamma (deg)")), ""]
     rms, safe = report["tracking_rms"], report["safety"]
+    cost = report["effort"]
     out += [table([(f"{rms['u']:.3f}", f"{deg(rms['phi']):.2f}", f"{deg(rms['gamma']):.2f}",
-                    f"{safe['altitude_change_max_m']:.1f}", f"{deg(safe['bank_max_rad']):.1f}")],
+                    f"{safe['altitude_change_max_m']:.1f}", f"{deg(safe['bank_max_rad']):.1f}",
+                    f"{deg(safe['alpha_max_rad']):.1f}", f"{deg(cost['elevon_rate_rms_radps']):.1f}",
+                    f"{cost['energy_wh']:.3f}")],
                   ("RMS e_u (m/s)", "RMS e_phi (deg)", "RMS e_gamma (deg)",
-                   "max |altitude change| (m)", "max |phi| (deg)")), ""]
+                   "max |altitude change| (m)", "max |phi| (deg)", "max alpha (deg)",
+                   "RMS elevon rate (deg/s)", "energy (Wh)")), ""]
     rows = [(k, f"{v['convergence_time_s']:.2f}", f"{v['u_bias_steady_mps']:+.3f}",
              f"{v['u_rms_mps']:.3f}", "flying" if v["flying"] else "shadow")
             for k, v in report["estimation"].items()]

@@ -19,6 +19,7 @@ from aircraft.registry import AirframeDescription
 from aircraft.scenario import Scenario
 from aircraft.wing.linear import LinearModel, TrimPoint
 from aircraft.wing.params import WingParams
+from common.errors import InputError
 from controller.flight_controller import FlightController, ShadowObserver
 from controller.stack import FlightStack
 from controller.wing.design import Design, DesignOptions, PointDesign
@@ -73,7 +74,7 @@ def shadow_kind(kind: str) -> str:
 
 class WingStack(FlightStack):
     estimators = ("improved", "baseline")
-    laws = ("ours",)
+    laws = ("ours", "px4", "px4-default")
     design_sources = ("aircraft.propulsion", "aircraft.jsbsim_plant", "aircraft.scenario",
                       "aircraft.wing", "observer", "controller.wing.design",
                       "controller.wing.synthesis", "common.units", "common.earth",
@@ -87,6 +88,7 @@ class WingStack(FlightStack):
     node_record_columns = NODE_RECORD_COLUMNS
     sweeps = MappingProxyType({"sensitivity": "the airspeed probe's error against an accelerometer "
                                               "bias and a propeller-model error (in process)"})
+
 
     # --- design ---------------------------------------------------------------------------------
     def design_options(self, method: str | None = None, airspeed_mps: float | None = None,
@@ -135,10 +137,20 @@ class WingStack(FlightStack):
 
     def controller(self, design: Design, estimator: str | None = None,
                    law: str | None = None, integral: bool = True) -> FlightController:
-        if law not in (None, *self.laws):
-            raise ValueError(f"law {law!r}: one of {', '.join(self.laws)}")
-        return FlightController(design_observer(design, estimator or self.estimators[0]),
-                                UPhiGammaLaw(design, integral=integral),
+        """``law``: ``ours`` (paper 000's, the default) or the PX4-style baseline, ``px4`` (its
+        tuned gains) or ``px4-default`` (PX4's defaults), either with ``:NAME=VALUE,...`` PX4
+        parameters set on top (``controller.wing.px4_params.law_params``)."""
+        name = law or self.laws[0]
+        if name.partition(":")[0] not in self.laws or name.startswith("ours:"):
+            raise InputError(f"law {law!r}: one of {', '.join(self.laws)} (px4 laws may take "
+                             ":NAME=VALUE,... PX4 parameters)")
+        if name == "ours":
+            flown: Any = UPhiGammaLaw(design, integral=integral)
+        else:
+            from controller.wing.px4_law import Px4Law
+            from controller.wing.px4_params import law_params
+            flown = Px4Law(design, law_params(design, name))
+        return FlightController(design_observer(design, estimator or self.estimators[0]), flown,
                                 acquisition_updates(design), divergence)
 
     def shadow(self, design: Design, estimator: str) -> ShadowObserver:
@@ -206,6 +218,20 @@ class WingStack(FlightStack):
     def sweep_plot(self, report: dict, path: str) -> None:
         from controller.wing.sensitivity import plot
         plot(report, path)
+
+
+
+    # --- the PX4-style baseline's parameters -------------------------------------------------------
+    def law_report(self, design: Design, law: str) -> dict:
+        from controller.wing.px4_analysis import roll_analysis
+        from controller.wing.px4_params import law_params, parameter_report
+        report = parameter_report(design, law)
+        report["roll_analysis"] = roll_analysis(design, law_params(design, law))
+        return report
+
+    def law_text(self, report: dict) -> str:
+        from controller.wing.px4_params import parameter_text
+        return parameter_text(report)
 
 
 STACK = WingStack()
