@@ -15,6 +15,8 @@ from collections.abc import Callable, Mapping, Sequence
 from types import MappingProxyType
 from typing import Any
 
+from pathlib import Path
+
 from aircraft.registry import AirframeDescription
 from aircraft.scenario import Scenario
 from common.errors import InputError
@@ -36,8 +38,8 @@ class FlightStack(ABC):
     * ``node_record_columns``: the columns of the flight node's per-tick record;
     * ``sweeps``: scenarios that are series of in-process flights, name -> description.
 
-    A law's own parameters are optional (``law_report``): a stack without them refuses the
-    command in one line.
+    A law's own parameters and its tuning are optional (``law_report``, ``tune``): a stack
+    without them refuses the commands in one line.
     """
 
     estimators: tuple[str, ...] = ()
@@ -151,10 +153,22 @@ class FlightStack(ABC):
     def sweep_plot(self, report: dict, path: str) -> None:
         """The figure of a sweep, as a PNG."""
 
-    # --- optional: a law's parameters -------------------------------------------------------------
+    # --- optional: a law's parameters and its tuning -------------------------------------------------
     def law_report(self, design: Any, law: str) -> dict:
         """What ``flightnode design --law LAW --json`` prints of a law that is not the design's."""
         raise InputError(f"law {law!r}: this airframe's laws have no parameters of their own")
 
     def law_text(self, report: dict) -> str:
         raise InputError("this airframe's laws have no parameters of their own")
+
+    def tune(self, design: Any, law: str, fly: Callable[[Sequence[str], str, int], list[dict]]) -> dict:
+        """The tuning record of ``law``, its flights flown by ``fly(laws, scenario, seed)``
+        (in process, each law's ``evaluate`` report, in order)."""
+        raise InputError(f"law {law!r} is not tuned by flights")
+
+    def tuning_text(self, record: dict) -> str:
+        raise InputError("no tuning to print")
+
+    def write_tuning(self, design: Any, law: str, record: dict, command: str) -> Path:
+        """Keep the tuning record where the law reads it; its path."""
+        raise InputError(f"law {law!r} is not tuned by flights")

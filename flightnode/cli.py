@@ -1,4 +1,4 @@
-"""The ``flightnode`` command line: trim, design, fly, plant, node, sitl, bench.
+"""The ``flightnode`` command line: trim, design, fly, tune, plant, node, sitl, bench.
 
 Every user error (unknown airframe or scenario, malformed parameter, infeasible flight condition,
 bad option, a design file that does not match) ends in one line naming the cause and exit code
@@ -19,6 +19,7 @@ from common.errors import InputError
 from flightnode.args import add_airframe
 from flightnode.fly import add_fly
 from flightnode.mavlink_cli import add_subcommands
+from flightnode.tune import add_tune
 from link.contract import EXIT_USAGE
 
 
@@ -93,6 +94,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_design)
     add_fly(sub)
+    add_tune(sub)
     add_subcommands(sub)
     return parser
 

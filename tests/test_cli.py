@@ -47,6 +47,10 @@ def _free_port() -> int:
     (("fly", "--scenario", "paper", "--observer", "x"), "observer 'x': one of improved, baseline"),
     (("fly", "--scenario", "paper", "--sed", "1"), "unrecognized arguments: --sed 1"),
     (("design", "--design", "pid"), "design method 'pid': poles or lqr"),
+    (("design", "--law", "pid"), "law 'pid': one of ours, px4, px4-default"),
+    (("fly", "--scenario", "steps", "--law", "px4:FW_NOPE=1"), "'FW_NOPE=1' is not NAME=VALUE"),
+    (("tune", "--law", "ours"), "law 'ours': only px4 is tuned by flights"),
+    (("node", "--law", "px5"), "law 'px5': one of ours, px4, px4-default"),
     (("bench", "--repeat", "0"), "must be at least 1"),
 ])
 def test_bad_input_is_one_line_and_exit_2(args, cause):
@@ -97,3 +101,17 @@ def test_help_and_a_usage_error_load_nothing_heavy():
                          text=True, timeout=60)
     codes, heavy = json.loads(out.stdout.strip().splitlines()[-1])
     assert codes == [0, 2] and heavy == []
+
+
+def test_design_prints_the_baselines_parameters_and_why_it_cannot_bank():
+    """``flightnode design --law px4``: every PX4 parameter flown, PX4's default beside it and
+    where the value comes from, the tuning's provenance, and the roll cascade's analysis."""
+    out = flightnode("design", "--law", "px4", timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "tuned gains from" in out.stdout and "flightnode tune --airframe wing --law px4 --write" in out.stdout
+    rows = {line.split()[0]: line.split() for line in out.stdout.splitlines() if line.startswith(("FW_", "TRIM_"))}
+    assert rows["FW_RR_FF"][3] == "tuned" and rows["FW_THR_TRIM"][3] == "set-up"
+    assert rows["FW_R_RMAX"][1:4] == ["70", "70", "PX4"]
+    assert "zeros of phi/dA" in out.stdout
+    report = json.loads(flightnode("design", "--law", "px4-default", "--json", timeout=300).stdout)
+    assert not any(a["px4_stable"] for a in report["roll_analysis"])

@@ -123,3 +123,109 @@ def test_pxfours_defaults_diverge_in_yaw_on_this_wing(wing_airframe, design):
                                     RunOptions(seed=1, law="px4-default")), design)
     assert not report["safety"]["completed"]
     assert report["sim_time_s"] < 25.0
+
+
+# --- the tuning procedure and its result ---------------------------------------------------------
+
+
+def _fake_report(cost_u: float, completed: bool = True) -> dict:
+    """A report whose cost is ``cost_u`` (the RMS e_u over 5 m/s), no claim failed."""
+    return {"safety": {"completed": completed, "finite": True, "bank_max_rad": 0.1},
+            "sim_time_s": 118.0 if completed else 59.0, "claims": [{"ok": True}],
+            "tracking_rms": {"u": 5.0 * cost_u, "phi": 0.0, "gamma": 0.0}}
+
+
+def test_the_procedure_keeps_the_cheapest_value_of_each_stage_in_order():
+    """Stage after stage, each ladder flown with what the earlier stages chose (and the guide's
+    minimum held meanwhile), the cheapest kept; a flight that diverges costs more than any that
+    completes; one flight for the set-up, then one per value: the budget."""
+    from controller.wing.px4_tuning import Stage, budget, flight_cost, law_name, tune
+    stages = (Stage("a", "FW_RR_FF", (0.1, 0.2, 0.4), ("FW_RR_P",)), Stage("b", "FW_R_TC", (0.3, 0.6)))
+    flown: list[list[str]] = []
+
+    def fly_many(laws):
+        flown.append(list(laws))
+        out = []
+        for law in laws:
+            p = dict(item.split("=") for item in law.partition(":")[2].split(",") if item)
+            ff, tc = float(p.get("FW_RR_FF", 0.5)), float(p.get("FW_R_TC", 0.4))
+            out.append(_fake_report(abs(ff - 0.2) + abs(tc - 0.6), completed=ff < 0.4))
+        return out
+
+    record = tune(fly_many, 118.0, stages)
+    assert flown[0] == ["px4-default"]
+    assert flown[1] == [law_name({"FW_RR_P": 0.005, "FW_RR_FF": v}) for v in (0.1, 0.2, 0.4)]
+    assert flown[2] == [law_name({"FW_RR_P": 0.005, "FW_RR_FF": 0.2, "FW_R_TC": v}) for v in (0.3, 0.6)]
+    assert record["params"] == {"FW_RR_P": 0.005, "FW_RR_FF": 0.2, "FW_R_TC": 0.6}
+    assert record["flights"] == budget(stages) == 6
+    assert record["cost_tuned"] == pytest.approx(0.0, abs=1e-12)
+    assert flight_cost(_fake_report(0.0, completed=False), 118.0) == pytest.approx(150.0)
+
+
+def test_the_tuned_gains_are_what_the_procedure_found(wing_airframe, design):
+    """The tuned file holds the parameters the last stage left and how they were found (the
+    whole search of ``flightnode tune --law px4 --write``); flown again, the set-up and the tuned
+    set cost what the record says, to 1e-9: the record is reproducible flight by flight."""
+    from controller.wing.px4_params import read_tuned, tuned_path
+    from controller.wing.px4_tuning import STAGES, budget, flight_cost, law_name
+    tuned = read_tuned(tuned_path(design))
+    found = tuned["found_by"]
+    assert tuned["command"] == "flightnode tune --airframe wing --law px4 --write"
+    assert found["flights"] == found["budget_flights"] == budget(STAGES)
+    assert [s["parameter"] for s in found["stages"]] == [s.parameter for s in STAGES]
+    assert {s["parameter"]: s["chosen"] for s in found["stages"]}.items() <= tuned["params"].items()
+    for law, cost in ((law_name({}), found["cost_of_the_set_up"]), ("px4", found["cost_tuned"])):
+        report = evaluate(fly_inprocess(wing_airframe, design, SCENARIOS["steps"],
+                                        RunOptions(seed=found["seed"], law=law)), design)
+        assert flight_cost(report, SCENARIOS["steps"].duration_s) == pytest.approx(cost, rel=1e-9)
+
+
+def test_the_tuned_baseline_flies_steps_but_cannot_bank(wing_airframe, design):
+    """What tuning can do on this wing: the roll loop nearly off (the procedure's cheapest),
+    so that it holds the wings level and flies every step of u and gamma to its claims, but
+    every bank claim fails: the bank goes the wrong way (the steady bank of the linear
+    analysis is negative) and stays off after the reference returns to level."""
+    report = evaluate(fly_inprocess(wing_airframe, design, SCENARIOS["steps"],
+                                    RunOptions(seed=1, law="px4")), design)
+    failed = _failed(report)
+    assert report["safety"]["completed"] and failed
+    assert all("phi" in name for name in failed)
+    assert any("segment 2 steady |e_phi|" == name for name in failed)
+    assert report["steady_errors"][2]["phi"] - 0.5 > 0.0   # asked -0.5 rad, it banked to the right
+    assert all(a["px4_steady_bank_per_asked"] < 0.0 and a["px4_stable"]
+               for a in roll_analysis(design, law_params(design, "px4")))
+
+
+def test_the_tuned_baseline_stays_stable_in_turbulence(wing_airframe, design):
+    """In the gusts scenario it completes without stall or roll-over; its roll error is the
+    claim that fails (it does not bank)."""
+    report = evaluate(fly_inprocess(wing_airframe, design, SCENARIOS["gusts"],
+                                    RunOptions(seed=3, law="px4")), design)
+    assert report["safety"]["completed"]
+    assert _failed(report) == ["RMS e_phi in turbulence (rad)"]
+
+
+def test_the_baseline_over_mavlink_flies_on_the_pitot_as_in_process(tmp_path):
+    """``flightnode fly --law px4 --pitot`` over MAVLink: the plant sends the differential
+    pressure, the node's law flies on it; the figures are those of the same flight in process
+    within the noise the link's float32 adds, and differ from a flight on the observer's
+    airspeed (the pitot is used)."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+
+    def fly(*args):
+        out = subprocess.run([sys.executable, "-m", "flightnode.cli", "fly", "--scenario", "steps",
+                              "--law", "px4", "--seed", "1", "--json", *args], cwd=root,
+                             capture_output=True, text=True, timeout=600)
+        assert out.stdout.strip(), out.stderr
+        return json.loads(out.stdout)
+
+    mav, inproc, observer = fly("--pitot"), fly("--pitot", "--in-process"), fly("--in-process")
+    assert (mav["law"], mav["pitot"], mav["transport"]) == ("px4", True, "mavlink")
+    assert [c["ok"] for c in mav["claims"]] == [c["ok"] for c in inproc["claims"]]
+    for k in ("u", "phi", "gamma"):
+        assert mav["tracking_rms"][k] == pytest.approx(inproc["tracking_rms"][k], rel=2e-3)
+    assert observer["tracking_rms"]["u"] != pytest.approx(inproc["tracking_rms"]["u"], rel=1e-4)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
@@ -221,7 +222,7 @@ class WingStack(FlightStack):
 
 
 
-    # --- the PX4-style baseline's parameters -------------------------------------------------------
+    # --- the PX4-style baseline's parameters and its tuning ----------------------------------------
     def law_report(self, design: Design, law: str) -> dict:
         from controller.wing.px4_analysis import roll_analysis
         from controller.wing.px4_params import law_params, parameter_report
@@ -232,6 +233,27 @@ class WingStack(FlightStack):
     def law_text(self, report: dict) -> str:
         from controller.wing.px4_params import parameter_text
         return parameter_text(report)
+
+    def tune(self, design: Design, law: str,
+             fly: Callable[[Sequence[str], str, int], list[dict]]) -> dict:
+        if law != "px4":
+            raise InputError(f"law {law!r}: only px4 is tuned by flights (ours is designed)")
+        from aircraft.wing.scenarios import SCENARIOS
+        from controller.wing.px4_tuning import TUNING_SCENARIO, TUNING_SEED, tune
+        return tune(lambda laws: fly(laws, TUNING_SCENARIO, TUNING_SEED),
+                    SCENARIOS[TUNING_SCENARIO].duration_s)
+
+    def tuning_text(self, record: dict) -> str:
+        from controller.wing.px4_tuning import tuning_text
+        return tuning_text(record)
+
+    def write_tuning(self, design: Design, law: str, record: dict, command: str) -> Path:
+        import json
+        from controller.wing.px4_params import tuned_path
+        from controller.wing.px4_tuning import tuning_record_for_file
+        path = tuned_path(design)
+        path.write_text(json.dumps(tuning_record_for_file(record, command), indent=1) + "\n")
+        return path
 
 
 STACK = WingStack()

@@ -1,0 +1,78 @@
+"""In-process flights in parallel: what ``flightnode tune`` and ``flightnode compare`` fly.
+
+Every flight is an in-process flight of the harness (the same world and flight controller as
+over MAVLink), judged by the airframe's stack; a :class:`FlightPool` spreads them over worker
+processes (spawned, so that each imports what it needs afresh) and gives the reports back in
+order. A later campaign runner may take this over.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class Flight:
+    """One in-process flight: a scenario, a law, a seed, a pitot fitted or not."""
+
+    scenario: str
+    law: str | None
+    seed: int
+    pitot: bool = False
+
+
+def _fly_one(task: tuple[str, Any, Flight, bool]) -> dict:
+    """The stack's report of one flight, with what was flown (``law``, ``pitot``, ``seed``)."""
+    from aircraft.registry import find_airframe
+    from flightnode.harness import RunOptions, fly_inprocess
+    name, design, flight, quiet = task
+    if quiet:   # a flight that diverges says so in its report; hundreds of them need not log it
+        logging.getLogger().setLevel(logging.ERROR)
+    airframe = find_airframe(name)
+    stack = airframe.load_stack()
+    scenario = airframe.load_scenarios()[flight.scenario]
+    log_ = fly_inprocess(airframe, design, scenario,
+                         RunOptions(law=flight.law, seed=flight.seed, pitot=flight.pitot))
+    report = stack.evaluate(log_, design)
+    report.update(law=log_.law, pitot=flight.pitot, seed=flight.seed,
+                  duration_s=scenario.duration_s)
+    return report
+
+
+class FlightPool:
+    """Processes that fly :class:`Flight` s of one airframe's design, in process, for as long as
+    the pool lives (a context manager); one process: flown here."""
+
+    def __init__(self, airframe: Any, design: Any, jobs: int) -> None:
+        self._name = airframe.name
+        self._design = design
+        self._quiet = not logging.getLogger().isEnabledFor(logging.INFO)
+        # spawn: each worker imports what it needs afresh (no JSBSim state forked from here)
+        self._pool = multiprocessing.get_context("spawn").Pool(jobs) if jobs > 1 else None
+
+    def __enter__(self) -> FlightPool:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._pool is not None:
+            self._pool.terminate()
+            self._pool.join()
+
+    def fly(self, flights: Sequence[Flight],
+            progress: Callable[[int, int], None] | None = None) -> list[dict]:
+        """The report of each flight, in order."""
+        # in a worker, silence the flights' warnings; here, leave the caller's logging alone
+        quiet = self._quiet and self._pool is not None
+        tasks = [(self._name, self._design, f, quiet) for f in flights]
+        reports = self._pool.imap(_fly_one, tasks, chunksize=1) if self._pool is not None \
+            else map(_fly_one, tasks)
+        out: list[dict] = []
+        for report in reports:
+            out.append(report)
+            if progress is not None:
+                progress(len(out), len(tasks))
+        return out
