@@ -36,10 +36,12 @@ class FlightStack(ABC):
     * ``log_from_plant``: for a log column taken from the plant's record, the record's name of
       it when it is not the same (a MAVLink flight's log merges the two processes' records);
     * ``node_record_columns``: the columns of the flight node's per-tick record;
-    * ``sweeps``: scenarios that are series of in-process flights, name -> description.
+    * ``sweeps``: scenarios that are series of in-process flights, name -> description;
+    * ``comparison``: what ``flightnode compare`` flies side by side, label -> (law, pitot
+      fitted), the first the reference, over ``comparison_scenarios``.
 
-    A law's own parameters and its tuning are optional (``law_report``, ``tune``): a stack
-    without them refuses the commands in one line.
+    A law's own parameters, its tuning and the comparison of laws are optional (``law_report``,
+    ``tune``, ``compare``): a stack without them refuses the commands in one line.
     """
 
     estimators: tuple[str, ...] = ()
@@ -50,6 +52,8 @@ class FlightStack(ABC):
     log_from_plant: Mapping[str, str] = MappingProxyType({})
     node_record_columns: tuple[str, ...] = ()
     sweeps: Mapping[str, str] = MappingProxyType({})
+    comparison: Mapping[str, tuple[str, bool]] = MappingProxyType({})
+    comparison_scenarios: tuple[str, ...] = ()
 
     # --- design ---------------------------------------------------------------------------------
     @abstractmethod
@@ -153,7 +157,7 @@ class FlightStack(ABC):
     def sweep_plot(self, report: dict, path: str) -> None:
         """The figure of a sweep, as a PNG."""
 
-    # --- optional: a law's parameters and its tuning -------------------------------------------------
+    # --- optional: a law's parameters, its tuning, the comparison of laws -----------------------
     def law_report(self, design: Any, law: str) -> dict:
         """What ``flightnode design --law LAW --json`` prints of a law that is not the design's."""
         raise InputError(f"law {law!r}: this airframe's laws have no parameters of their own")
@@ -172,3 +176,10 @@ class FlightStack(ABC):
     def write_tuning(self, design: Any, law: str, record: dict, command: str) -> Path:
         """Keep the tuning record where the law reads it; its path."""
         raise InputError(f"law {law!r} is not tuned by flights")
+
+    def compare(self, reports: Mapping[str, Mapping[str, Sequence[dict]]]) -> dict:
+        """The comparison of ``reports[label][scenario]`` (one ``evaluate`` report per seed)."""
+        raise InputError("this airframe's stack has no comparison of laws")
+
+    def comparison_text(self, summary: dict, markdown: bool = False) -> str:
+        raise InputError("this airframe's stack has no comparison of laws")

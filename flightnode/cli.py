@@ -1,4 +1,4 @@
-"""The ``flightnode`` command line: trim, design, fly, tune, plant, node, sitl, bench.
+"""The ``flightnode`` command line: trim, design, fly, tune, compare, plant, node, sitl, bench.
 
 Every user error (unknown airframe or scenario, malformed parameter, infeasible flight condition,
 bad option, a design file that does not match) ends in one line naming the cause and exit code
@@ -17,6 +17,7 @@ from pathlib import Path
 
 from common.errors import InputError
 from flightnode.args import add_airframe
+from flightnode.compare import add_compare
 from flightnode.fly import add_fly
 from flightnode.mavlink_cli import add_subcommands
 from flightnode.tune import add_tune
@@ -95,6 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_design)
     add_fly(sub)
     add_tune(sub)
+    add_compare(sub)
     add_subcommands(sub)
     return parser
 

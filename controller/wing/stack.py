@@ -10,7 +10,7 @@ Design time and analysis (``controller.wing.synthesis``, ``report``, ``claims``,
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -89,6 +89,10 @@ class WingStack(FlightStack):
     node_record_columns = NODE_RECORD_COLUMNS
     sweeps = MappingProxyType({"sensitivity": "the airspeed probe's error against an accelerometer "
                                               "bias and a propeller-model error (in process)"})
+    # ours against the PX4-style baseline flying on the observer's airspeed, and on a pitot
+    comparison = MappingProxyType({"ours": ("ours", False), "px4": ("px4", False),
+                                   "px4 + pitot": ("px4", True)})
+    comparison_scenarios = ("steps", "gusts", "paper")
 
 
     # --- design ---------------------------------------------------------------------------------
@@ -222,7 +226,7 @@ class WingStack(FlightStack):
 
 
 
-    # --- the PX4-style baseline's parameters and its tuning ----------------------------------------
+    # --- the PX4-style baseline's parameters, its tuning, the comparison -------------------------
     def law_report(self, design: Design, law: str) -> dict:
         from controller.wing.px4_analysis import roll_analysis
         from controller.wing.px4_params import law_params, parameter_report
@@ -254,6 +258,14 @@ class WingStack(FlightStack):
         path = tuned_path(design)
         path.write_text(json.dumps(tuning_record_for_file(record, command), indent=1) + "\n")
         return path
+
+    def compare(self, reports: Mapping[str, Mapping[str, Sequence[dict]]]) -> dict:
+        from controller.wing.comparison import compare
+        return compare(reports)
+
+    def comparison_text(self, summary: dict, markdown: bool = False) -> str:
+        from controller.wing.comparison import comparison_text
+        return comparison_text(summary, markdown)
 
 
 STACK = WingStack()
