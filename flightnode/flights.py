@@ -2,8 +2,7 @@
 
 Every flight is an in-process flight of the harness (the same world and flight controller as
 over MAVLink), judged by the airframe's stack; a :class:`FlightPool` spreads them over worker
-processes (spawned, so that each imports what it needs afresh) and gives the reports back in
-order. A later campaign runner may take this over.
+processes and gives the reports back in order. A later campaign runner may take this over.
 """
 
 from __future__ import annotations
@@ -11,6 +10,7 @@ from __future__ import annotations
 import logging
 import multiprocessing
 from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
@@ -45,22 +45,25 @@ def _fly_one(task: tuple[str, Any, Flight, bool]) -> dict:
 
 class FlightPool:
     """Processes that fly :class:`Flight` s of one airframe's design, in process, for as long as
-    the pool lives (a context manager); one process: flown here."""
+    the pool lives (a context manager); one process: flown here.
+
+    The workers are spawned (each imports what it needs afresh, no JSBSim state is forked), so a
+    script that makes a pool must guard its top level with ``if __name__ == "__main__"``. A
+    worker that dies ends the run with ``BrokenProcessPool`` rather than a wait for ever."""
 
     def __init__(self, airframe: Any, design: Any, jobs: int) -> None:
         self._name = airframe.name
         self._design = design
         self._quiet = not logging.getLogger().isEnabledFor(logging.INFO)
-        # spawn: each worker imports what it needs afresh (no JSBSim state forked from here)
-        self._pool = multiprocessing.get_context("spawn").Pool(jobs) if jobs > 1 else None
+        self._pool = (ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"))
+                      if jobs > 1 else None)
 
     def __enter__(self) -> FlightPool:
         return self
 
     def __exit__(self, *exc: object) -> None:
         if self._pool is not None:
-            self._pool.terminate()
-            self._pool.join()
+            self._pool.shutdown(wait=True, cancel_futures=True)
 
     def fly(self, flights: Sequence[Flight],
             progress: Callable[[int, int], None] | None = None) -> list[dict]:
@@ -68,8 +71,7 @@ class FlightPool:
         # in a worker, silence the flights' warnings; here, leave the caller's logging alone
         quiet = self._quiet and self._pool is not None
         tasks = [(self._name, self._design, f, quiet) for f in flights]
-        reports = self._pool.imap(_fly_one, tasks, chunksize=1) if self._pool is not None \
-            else map(_fly_one, tasks)
+        reports = self._pool.map(_fly_one, tasks) if self._pool is not None else map(_fly_one, tasks)
         out: list[dict] = []
         for report in reports:
             out.append(report)

@@ -25,7 +25,7 @@ def summary() -> dict:
 
 
 def test_every_law_flew_every_scenario_on_the_same_seeds(summary):
-    assert summary["labels"] == ["ours", "px4", "px4 + pitot"]
+    assert summary["labels"] == ["ours", "ours, surfaces filtered", "px4", "px4 + pitot"]
     assert summary["scenarios"] == ["steps", "gusts", "paper"]
     assert summary["seeds"] == [5, 6]
     assert summary["command"] == "flightnode compare --airframe wing --seeds 2 --first-seed 5 --scenarios steps,gusts,paper"
@@ -51,10 +51,12 @@ def test_what_the_table_shows(summary):
     from controller.wing.comparison import comparison_text
     f = summary["failures"]
     assert f["ours"]["steps"]["failed"] == f["ours"]["gusts"]["failed"] == 0
+    quiet = {m["metric"]: m["values"] for m in summary["metrics"] if m["scenario"] == "steps"}["RMS elevon rate"]
+    assert quiet["ours, surfaces filtered"]["median"] < 0.5 * quiet["ours"]["median"]
     assert f["px4"]["steps"]["failed"] == 2 and "steady |e_phi|" in f["px4"]["steps"]["claims_failed"]
     text = comparison_text(summary)
     markdown = comparison_text(summary, markdown=True)
     assert "px4 + pitot" in text and "made by: flightnode compare" in text
     rows = [line for line in markdown.splitlines() if line.startswith("| ")]
     assert len(rows) == 1 + len(summary["metrics"]) + len(summary["scenarios"])
-    assert all(row.count(" | ") == 5 for row in rows)
+    assert all(row.count(" | ") == 6 for row in rows)

@@ -82,7 +82,7 @@ def test_the_airspeed_filter_and_the_pitot_conversion():
 def test_law_names_take_pxfour_parameters_and_refuse_others(design):
     p = law_params(design, "px4-default:FW_R_TC=0.7,FW_RR_P=0.02")
     assert (p.fw_r_tc_s, p.fw_rr_p) == (0.7, 0.02)
-    for bad in ("px5", "px4-default:FW_NOPE=1", "px4-default:FW_R_TC", "px4-default:FW_R_TC=-1", "ours:x=1"):
+    for bad in ("px5", "px4-default:FW_NOPE=1", "px4-default:FW_R_TC", "px4-default:FW_R_TC=-1", "ours:x=1", "ours:surface_time_constant_s=2"):
         with pytest.raises(InputError):
             STACK.controller(design, None, bad)
 
@@ -132,15 +132,19 @@ def _fake_report(cost_u: float, completed: bool = True) -> dict:
     """A report whose cost is ``cost_u`` (the RMS e_u over 5 m/s), no claim failed."""
     return {"safety": {"completed": completed, "finite": True, "bank_max_rad": 0.1},
             "sim_time_s": 118.0 if completed else 59.0, "claims": [{"ok": True}],
-            "tracking_rms": {"u": 5.0 * cost_u, "phi": 0.0, "gamma": 0.0}}
+            "tracking_rms": {"u": 5.0 * cost_u, "phi": 0.0, "gamma": 0.0},
+            "effort": {"elevon_rate_rms_radps": 0.0}}
 
 
 def test_the_procedure_keeps_the_cheapest_value_of_each_stage_in_order():
     """Stage after stage, each ladder flown with what the earlier stages chose (and the guide's
-    minimum held meanwhile), the cheapest kept; a flight that diverges costs more than any that
-    completes; one flight for the set-up, then one per value: the budget."""
+    minimum held meanwhile), the cheapest kept, a ladder whose last doubling is the cheapest
+    doubled on while it gets cheaper; a flight that diverges costs more than any that
+    completes; one flight for the set-up, then one per value: the budget, plus the doublings."""
     from controller.wing.px4_tuning import Stage, budget, flight_cost, law_name, tune
-    stages = (Stage("a", "FW_RR_FF", (0.1, 0.2, 0.4), ("FW_RR_P",)), Stage("b", "FW_R_TC", (0.3, 0.6)))
+    stages = (Stage("a", "FW_RR_FF", (0.1, 0.2, 0.4), ("FW_RR_P",)),
+              Stage("b", "FW_R_TC", (0.3, 0.6), doubling=False),
+              Stage("c", "FW_PR_P", (0.5, 1.0), maximum=8.0))
     flown: list[list[str]] = []
 
     def fly_many(laws):
@@ -149,16 +153,21 @@ def test_the_procedure_keeps_the_cheapest_value_of_each_stage_in_order():
         for law in laws:
             p = dict(item.split("=") for item in law.partition(":")[2].split(",") if item)
             ff, tc = float(p.get("FW_RR_FF", 0.5)), float(p.get("FW_R_TC", 0.4))
-            out.append(_fake_report(abs(ff - 0.2) + abs(tc - 0.6), completed=ff < 0.4))
+            pp = float(p.get("FW_PR_P", 4.0))   # cheapest at 16: the doubling stops at 8, its maximum
+            out.append(_fake_report(abs(ff - 0.2) + abs(tc - 0.6) + abs(pp - 16.0), completed=ff < 0.4))
         return out
 
     record = tune(fly_many, 118.0, stages)
     assert flown[0] == ["px4-default"]
     assert flown[1] == [law_name({"FW_RR_P": 0.005, "FW_RR_FF": v}) for v in (0.1, 0.2, 0.4)]
     assert flown[2] == [law_name({"FW_RR_P": 0.005, "FW_RR_FF": 0.2, "FW_R_TC": v}) for v in (0.3, 0.6)]
-    assert record["params"] == {"FW_RR_P": 0.005, "FW_RR_FF": 0.2, "FW_R_TC": 0.6}
-    assert record["flights"] == budget(stages) == 6
-    assert record["cost_tuned"] == pytest.approx(0.0, abs=1e-12)
+    later = law_name({"FW_RR_P": 0.005, "FW_RR_FF": 0.2, "FW_R_TC": 0.6, "FW_PR_P": 2.0})
+    assert flown[3:] == [[law_name({"FW_RR_P": 0.005, "FW_RR_FF": 0.2, "FW_R_TC": 0.6, "FW_PR_P": v})
+                          for v in (0.5, 1.0)], [later], [later.replace("=2.0", "=4.0")],
+                         [later.replace("=2.0", "=8.0")]]
+    assert record["params"] == {"FW_RR_P": 0.005, "FW_RR_FF": 0.2, "FW_R_TC": 0.6, "FW_PR_P": 8.0}
+    assert budget(stages) == 8 and record["extensions"] == 3 and record["flights"] == 11
+    assert record["cost_tuned"] == pytest.approx(8.0, abs=1e-12)   # |8 - 16|
     assert flight_cost(_fake_report(0.0, completed=False), 118.0) == pytest.approx(150.0)
 
 
@@ -171,7 +180,8 @@ def test_the_tuned_gains_are_what_the_procedure_found(wing_airframe, design):
     tuned = read_tuned(tuned_path(design))
     found = tuned["found_by"]
     assert tuned["command"] == "flightnode tune --airframe wing --law px4 --write"
-    assert found["flights"] == found["budget_flights"] == budget(STAGES)
+    assert found["flights"] == found["budget_flights"] + found["extensions"]
+    assert found["budget_flights"] == budget(STAGES)
     assert [s["parameter"] for s in found["stages"]] == [s.parameter for s in STAGES]
     assert {s["parameter"]: s["chosen"] for s in found["stages"]}.items() <= tuned["params"].items()
     for law, cost in ((law_name({}), found["cost_of_the_set_up"]), ("px4", found["cost_tuned"])):

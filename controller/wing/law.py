@@ -16,6 +16,15 @@ The roll angle's transfer function from the aileron has a right-half-plane zero 
 book's Zagi), so a bank reference faster than that first rolls the wrong way; the reference
 prefilter ramps phi at 0.1 rad/s.
 
+The surface commands may pass a first-order low-pass filter (``LawOptions.surface_time_constant_s``,
+off by default): the state feedback turns the IMU's noise into elevon jitter (the yaw-rate gain
+on the aileron, 6.6 rad per rad/s at 15 m/s, which the directional mode needs, makes the gyro's
+0.06 deg/s of noise per sample 0.4 deg of aileron), which the servos follow at 44 deg/s RMS in
+still air. A 0.05 s filter cuts that to 15 deg/s with the still-air tracking unchanged, but its
+lag, which the design does not know, costs roll regulation in turbulence (measured over 30
+seeds of gusts: the bank stays below 60 deg in 25 instead of 27; docs/px4-baseline.md), so it
+is an option, not the default.
+
 The gamma reference is clipped by the stall protection (eq. 24-25) and by the thrust-limited
 climb slope, and the clip is reported in the command.
 """
@@ -90,6 +99,25 @@ def _law_point(p: PointDesign) -> _LawPoint:
 
 
 @dataclass(frozen=True)
+class LawOptions:
+    """What the law does at run time beyond its design: the prefilter's rates (see
+    :class:`ReferenceRates`) and the surface commands' filter (module docstring; 0: none).
+    ``flightnode fly --law ours:NAME=VALUE,...`` sets them."""
+
+    u_rate_mps2: float = 1.0
+    phi_rate_radps: float = 0.1
+    gamma_rate_radps: float = 0.1
+    surface_time_constant_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("u_rate_mps2", "phi_rate_radps", "gamma_rate_radps"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0.0):
+                raise ValueError(f"{name} must be a positive number, got {getattr(self, name)}")
+        if not (math.isfinite(self.surface_time_constant_s) and 0.0 <= self.surface_time_constant_s <= 1.0):
+            raise ValueError(f"surface_time_constant_s {self.surface_time_constant_s}: 0 ... 1 s")
+
+
+@dataclass(frozen=True)
 class ReferenceRates:
     """How fast the flown reference may move towards the asked one (a guidance prefilter):
     a step in the reference would saturate the motor and the elevons at once."""
@@ -103,18 +131,23 @@ class UPhiGammaLaw:
     """One ``advance_and_command`` per control period (``command`` alone for another
     reference in the same period); holds the integrator and reference-model state."""
 
-    def __init__(self, design: Design, integral: bool = True) -> None:
+    def __init__(self, design: Design, integral: bool = True, options: LawOptions = LawOptions()) -> None:
         self.design = design
         self.dt_s = dt_s = 1.0 / design.options.imu_rate_hz
         self.integral = integral
+        self.options = options
         self._speeds = design.airspeeds_mps
         self._lo = float(self._speeds[0])
         self._design_points = design.points
         self.approach = False
-        self.rates = ReferenceRates()
+        self.rates = ReferenceRates(options.u_rate_mps2, options.phi_rate_radps, options.gamma_rate_radps)
         self._flown: tuple[float, float, float] | None = None
         nominal = design.nominal
         t = nominal.model.trim
+        # the surface filter's state: the (dE, dA) last flown, from the trim the warm-up holds
+        self._surface_gain = (dt_s / (dt_s + options.surface_time_constant_s)
+                              if options.surface_time_constant_s > 0.0 else 1.0)
+        self._surfaces = (t.elevator_rad, t.aileron_rad)
         y0 = np.array([t.u_mps, t.phi_rad, t.theta_rad - t.alpha_rad])
         Am, Bm = design.reference_model_Ad, design.reference_model_Bd
         # (x_m, z)+ = W (x_m, z, Y, R, 1): x_m+ = Am x_m + Bm (R - Y*), z+ = z + T (Y - Y* - C_c x_m).
@@ -227,9 +260,10 @@ class UPhiGammaLaw:
         integrators as the advance leaves them)."""
         if self._pending is None:
             return self.command(est, ref)
-        y_last, r_last, saturated = self._pending
+        y_last, r_last, saturated, surfaces = self._pending
         self._pending = None
         self._flown = r_last
+        self._surfaces = surfaces
         _, dp, fused = self._point(est.u_mps)
         y, r, gamma_ref, limit = self._flown_reference(est, ref)
         out = (fused[not saturated] @ np.array([*est[:8], *r, *self._xz, *y_last, *r_last, 1.0])).tolist()
@@ -254,12 +288,36 @@ class UPhiGammaLaw:
         _, voltage = voltage_for_thrust_v(self.design, dp.observer.thrust_offset_n,
                                           dp.observer.torque_offset_nm, thrust, u_air)
         v_batt = af.battery_voltage_v
+        k = self._surface_gain
+        if k < 1.0:   # the surface commands' low-pass (module docstring)
+            e0, a0 = self._surfaces
+            de, da = e0 + k * (de - e0), a0 + k * (da - a0)
         left, right = elevons(de, da)                      # eq. 5-6
         emax = af.elevon_max_rad
         saturated = not (0.0 < voltage < v_batt) or max(abs(left), abs(right)) >= emax
         voltage = min(max(voltage, 0.0), v_batt)           # eq. 23
         left, right = min(max(left, -emax), emax), min(max(right, -emax), emax)
-        self._pending = (y, r, saturated)
+        self._pending = (y, r, saturated, (de, da))
         # positional, in Command's field order (twice as fast as by keyword, once per period)
         return Command(left, right, voltage, *elevator_aileron(left, right), thrust,
                        gamma_ref, limit, gamma_ref < ref.gamma_rad, saturated)
+
+
+def law_options(overrides: str) -> LawOptions:
+    """The options of ``NAME=VALUE,...`` (the part of ``ours:...`` after the colon) on top of
+    the defaults; ``InputError`` naming what is wrong."""
+    from common.errors import InputError
+    names = LawOptions.__dataclass_fields__
+    changes = {}
+    for item in filter(None, overrides.split(",")):
+        name, eq, value = (part.strip() for part in item.partition("="))
+        if name not in names or not eq:
+            raise InputError(f"law option {item!r}: NAME=VALUE, NAME one of {', '.join(names)}")
+        try:
+            changes[name] = float(value)
+        except ValueError:
+            raise InputError(f"law option {item!r}: {value!r} is not a number") from None
+    try:
+        return LawOptions(**changes)
+    except ValueError as exc:
+        raise InputError(f"law option: {exc}") from None

@@ -11,13 +11,17 @@ The guide's human judgement ("double until it rolls satisfactorily", "until it s
 wobble", "until there is no steady offset") is replaced by one cost measured on the ``steps``
 scenario in still air (seed 0; the comparison flies other seeds): for each stage, a ladder of
 values around the guide's starting value (its doublings, and halvings, which this wing needs)
-is flown with everything else as it stands, and the cheapest value is kept. One pass of
-:data:`STAGES`; its flights are the budget.
+is flown with everything else as it stands, and the cheapest value is kept; when the cheapest
+is the ladder's last doubling, doubling goes on while it gets cheaper (the guide's "double
+until", at most :data:`MAX_EXTENSIONS` more). One pass of :data:`STAGES`; its flights are the
+budget: :func:`budget` of the ladders, plus the extensions the record counts.
 
 The cost of a flight: the RMS tracking errors of u, phi and gamma, each over the size of its
-step in the scenario (5 m/s, 0.5 rad, 0.06 rad), plus 0.1 per claim of the scenario that fails;
-a flight that does not complete (the estimate or the plant diverged) costs 100 plus 100 times
-the fraction of the flight it missed.
+step in the scenario (5 m/s, 0.5 rad, 0.06 rad), plus 0.1 per claim of the scenario that fails,
+plus the RMS elevon rate over 100 deg/s (the guide's "wobble / twitch": without it a pitch P
+of 10, which makes the elevons chatter, came out cheapest); a flight that does not complete
+(the estimate or the plant diverged) costs 100 plus 100 times the fraction of the flight it
+missed.
 """
 
 from __future__ import annotations
@@ -38,16 +42,25 @@ STEP_SIZES = {"u": 5.0, "phi": 0.5, "gamma": 0.06}
 """The steps scenario's steps (m/s, rad, rad): each RMS error is counted per its step."""
 CLAIM_COST = 0.1
 DIVERGED_COST = 100.0
+WOBBLE_RADPS = math.radians(100.0)
+"""The RMS elevon rate that costs as much as a tracking error of a whole step."""
 
 
 @dataclass(frozen=True)
 class Stage:
-    """One step of the procedure: a PX4 parameter and the values flown for it."""
+    """One step of the procedure: a PX4 parameter and the values flown for it; ``doubling``:
+    the ladder ends in doublings, which go on while they get cheaper."""
 
     name: str
     parameter: str
     values: tuple[float, ...]
     minimum_while: tuple[str, ...] = ()   # parameters held at the guide's minimum meanwhile
+    doubling: bool = True
+    maximum: float = math.inf             # the parameter's range in PX4's reference
+
+
+MAX_EXTENSIONS = 6
+"""Doublings past a ladder's end, at most (the last ladder values are 2-8 times PX4's)."""
 
 
 def _ladder(start: float, down: int, up: int) -> tuple[float, ...]:
@@ -58,16 +71,22 @@ def _ladder(start: float, down: int, up: int) -> tuple[float, ...]:
 GUIDE_MINIMUM = 0.005
 """The guide's "minimum" of P and I while the feed-forward is tuned."""
 
+RATE_GAIN_MAX = 10.0
+"""FW_RR_P/I/FF and FW_PR_P/I/FF range 0-10 in PX4's parameter reference."""
+
 STAGES: tuple[Stage, ...] = (
-    Stage("roll feed-forward", "FW_RR_FF", (0.0,) + _ladder(0.4, 6, 2), ("FW_RR_P", "FW_RR_I")),
-    Stage("roll P", "FW_RR_P", (0.0,) + _ladder(0.06, 4, 3)),
-    Stage("roll I", "FW_RR_I", (0.0,) + _ladder(0.01, 1, 5)),
-    Stage("pitch feed-forward", "FW_PR_FF", _ladder(0.4, 3, 2), ("FW_PR_P", "FW_PR_I")),
-    Stage("pitch P", "FW_PR_P", _ladder(0.04, 3, 3)),
-    Stage("pitch I", "FW_PR_I", (0.0,) + _ladder(0.01, 1, 5)),
-    Stage("roll time constant", "FW_R_TC", (0.2, 0.3, 0.4, 0.5, 0.7, 1.0)),
-    Stage("pitch time constant", "FW_P_TC", (0.2, 0.3, 0.4, 0.5, 0.7, 1.0)),
-    Stage("TECS airspeed time constant", "FW_T_TAS_TC", (2.0, 3.0, 5.0, 8.0)),
+    Stage("roll feed-forward", "FW_RR_FF", (0.0,) + _ladder(0.4, 6, 2), ("FW_RR_P", "FW_RR_I"),
+          maximum=RATE_GAIN_MAX),
+    Stage("roll P", "FW_RR_P", (0.0,) + _ladder(0.06, 4, 3), maximum=RATE_GAIN_MAX),
+    Stage("roll I", "FW_RR_I", (0.0,) + _ladder(0.01, 1, 5), maximum=RATE_GAIN_MAX),
+    Stage("pitch feed-forward", "FW_PR_FF", _ladder(0.4, 3, 2), ("FW_PR_P", "FW_PR_I"),
+          maximum=RATE_GAIN_MAX),
+    Stage("pitch P", "FW_PR_P", _ladder(0.04, 3, 3), maximum=RATE_GAIN_MAX),
+    Stage("pitch I", "FW_PR_I", (0.0,) + _ladder(0.01, 1, 5), maximum=RATE_GAIN_MAX),
+    # the time constants over PX4's whole range (0.2-1 s; FW_T_TAS_TC from its minimum, 2 s)
+    Stage("roll time constant", "FW_R_TC", (0.2, 0.3, 0.4, 0.5, 0.7, 1.0), doubling=False),
+    Stage("pitch time constant", "FW_P_TC", (0.2, 0.3, 0.4, 0.5, 0.7, 1.0), doubling=False),
+    Stage("TECS airspeed time constant", "FW_T_TAS_TC", (2.0, 3.0, 5.0, 8.0), doubling=False),
     Stage("TECS throttle integrator", "FW_T_THR_INTEG", _ladder(0.02, 0, 4)),
     Stage("TECS pitch integrator", "FW_T_I_GAIN_PIT", _ladder(0.1, 0, 4)),
     Stage("TECS throttle damping", "FW_T_THR_DAMPING", _ladder(0.05, 0, 4)),
@@ -87,7 +106,8 @@ def flight_cost(report: dict, duration_s: float) -> float:
         return DIVERGED_COST * (1.0 + min(max(missed, 0.0), 1.0))
     rms = report["tracking_rms"]
     failed = sum(not c["ok"] for c in report["claims"])
-    return sum(rms[k] / size for k, size in STEP_SIZES.items()) + CLAIM_COST * failed
+    return (sum(rms[k] / size for k, size in STEP_SIZES.items()) + CLAIM_COST * failed
+            + report["effort"]["elevon_rate_rms_radps"] / WOBBLE_RADPS)
 
 
 def law_name(changes: dict[str, float]) -> str:
@@ -102,7 +122,8 @@ def _summary(report: dict, cost: float) -> dict:
             "rms_u_mps": rms["u"], "rms_phi_deg": math.degrees(rms["phi"]),
             "rms_gamma_deg": math.degrees(rms["gamma"]),
             "failed_claims": sum(not c["ok"] for c in report["claims"]),
-            "bank_max_deg": math.degrees(report["safety"]["bank_max_rad"])}
+            "bank_max_deg": math.degrees(report["safety"]["bank_max_rad"]),
+            "elevon_rate_rms_degps": math.degrees(report["effort"]["elevon_rate_rms_radps"])}
 
 
 TUNING_SCENARIO = "steps"
@@ -117,25 +138,35 @@ def tune(fly_many: FlyMany, duration_s: float, stages: Sequence[Stage] = STAGES)
     start = fly_many([law_name(changes)])[0]
     record_stages = []
     flights = 1
+    extensions = 0
     start_cost = best_cost = flight_cost(start, duration_s)
     for stage in stages:
         field_of(stage.parameter)   # a parameter the baseline has
         held = {p: GUIDE_MINIMUM for p in stage.minimum_while}
-        laws = [law_name({**changes, **held, stage.parameter: v}) for v in stage.values]
-        reports = fly_many(laws)
-        flights += len(laws)
+        values = list(stage.values)
+        reports = fly_many([law_name({**changes, **held, stage.parameter: v}) for v in values])
         costs = [flight_cost(r, duration_s) for r in reports]
+        extended = 0
+        while (stage.doubling and extended < MAX_EXTENSIONS and 0.0 < 2.0 * values[-1] <= stage.maximum
+               and min(range(len(costs)), key=costs.__getitem__) == len(costs) - 1):
+            values.append(2.0 * values[-1])
+            report = fly_many([law_name({**changes, **held, stage.parameter: values[-1]})])[0]
+            reports.append(report)
+            costs.append(flight_cost(report, duration_s))
+            extended += 1
+        flights += len(values)
+        extensions += extended
         i = min(range(len(costs)), key=costs.__getitem__)
-        changes = {**changes, **held, stage.parameter: stage.values[i]}
+        changes = {**changes, **held, stage.parameter: values[i]}
         best_cost = costs[i]
         record_stages.append({
             "stage": stage.name, "parameter": stage.parameter,
-            "held_at_minimum": list(stage.minimum_while), "chosen": stage.values[i],
-            "candidates": [{"value": v, **_summary(r, c)} for v, r, c in zip(stage.values, reports, costs)]})
+            "held_at_minimum": list(stage.minimum_while), "chosen": values[i], "extended": extended,
+            "candidates": [{"value": v, **_summary(r, c)} for v, r, c in zip(values, reports, costs)]})
     return {"law": "px4", "procedure": "PX4's documented order, one pass, the cheapest value of "
             "each stage's ladder (controller/wing/px4_tuning.py)",
             "scenario": TUNING_SCENARIO, "seed": TUNING_SEED, "flights": flights,
-            "budget_flights": budget(stages), "cost_of_the_set_up": start_cost,
+            "budget_flights": budget(stages), "extensions": extensions, "cost_of_the_set_up": start_cost,
             "cost_tuned": best_cost, "set_up": _summary(start, start_cost), "stages": record_stages,
             "params": changes}
 
@@ -143,7 +174,8 @@ def tune(fly_many: FlyMany, duration_s: float, stages: Sequence[Stage] = STAGES)
 def tuning_text(record: dict) -> str:
     """The record as ``flightnode tune`` prints it."""
     out = [f"PX4 baseline tuning on {record['scenario']} (seed {record['seed']}, still air): "
-           f"{record['flights']} flights of a budget of {record['budget_flights']}",
+           f"{record['flights']} flights, the ladders' {record['budget_flights']} and "
+           f"{record['extensions']} doublings past their ends",
            f"cost with PX4's defaults and the airframe's set-up: {record['cost_of_the_set_up']:.3f}; "
            f"tuned: {record['cost_tuned']:.3f}", ""]
     for s in record["stages"]:
@@ -154,7 +186,7 @@ def tuning_text(record: dict) -> str:
             out.append(f"  {c['value']:<10.5g} cost {c['cost']:8.3f}  "
                        + (f"RMS e_u {c['rms_u_mps']:.2f} m/s, e_phi {c['rms_phi_deg']:.1f} deg, "
                           f"e_gamma {c['rms_gamma_deg']:.2f} deg, {c['failed_claims']} claims failed, "
-                          f"bank up to {c['bank_max_deg']:.0f} deg"
+                          f"bank up to {c['bank_max_deg']:.0f} deg, elevons {c['elevon_rate_rms_degps']:.0f} deg/s"
                           if c["completed"] else "diverged") + mark)
     out.append("")
     out.append("tuned: " + ", ".join(f"{k} = {v:g}" for k, v in record["params"].items()))

@@ -24,7 +24,7 @@ from common.errors import InputError
 from controller.flight_controller import FlightController, ShadowObserver
 from controller.stack import FlightStack
 from controller.wing.design import Design, DesignOptions, PointDesign
-from controller.wing.law import Reference, UPhiGammaLaw
+from controller.wing.law import Reference, UPhiGammaLaw, law_options
 from observer.luenberger import NAN_ESTIMATE, LuenbergerObserver, divergence
 from observer.model import KINDS, ObserverPoint
 
@@ -89,9 +89,11 @@ class WingStack(FlightStack):
     node_record_columns = NODE_RECORD_COLUMNS
     sweeps = MappingProxyType({"sensitivity": "the airspeed probe's error against an accelerometer "
                                               "bias and a propeller-model error (in process)"})
-    # ours against the PX4-style baseline flying on the observer's airspeed, and on a pitot
-    comparison = MappingProxyType({"ours": ("ours", False), "px4": ("px4", False),
-                                   "px4 + pitot": ("px4", True)})
+    # ours (and ours with its surface commands filtered) against the PX4-style baseline flying
+    # on the observer's airspeed, and on a pitot
+    comparison = MappingProxyType({"ours": ("ours", False),
+                                   "ours, surfaces filtered": ("ours:surface_time_constant_s=0.05", False),
+                                   "px4": ("px4", False), "px4 + pitot": ("px4", True)})
     comparison_scenarios = ("steps", "gusts", "paper")
 
 
@@ -143,14 +145,16 @@ class WingStack(FlightStack):
     def controller(self, design: Design, estimator: str | None = None,
                    law: str | None = None, integral: bool = True) -> FlightController:
         """``law``: ``ours`` (paper 000's, the default) or the PX4-style baseline, ``px4`` (its
-        tuned gains) or ``px4-default`` (PX4's defaults), either with ``:NAME=VALUE,...`` PX4
+        tuned gains) or ``px4-default`` (PX4's defaults); each may take ``:NAME=VALUE,...``:
+        ours its run-time options (``controller.wing.law.LawOptions``), the baseline PX4
         parameters set on top (``controller.wing.px4_params.law_params``)."""
         name = law or self.laws[0]
-        if name.partition(":")[0] not in self.laws or name.startswith("ours:"):
-            raise InputError(f"law {law!r}: one of {', '.join(self.laws)} (px4 laws may take "
-                             ":NAME=VALUE,... PX4 parameters)")
-        if name == "ours":
-            flown: Any = UPhiGammaLaw(design, integral=integral)
+        base, _, overrides = name.partition(":")
+        if base not in self.laws:
+            raise InputError(f"law {law!r}: one of {', '.join(self.laws)} (each may take "
+                             ":NAME=VALUE,... options)")
+        if base == "ours":
+            flown: Any = UPhiGammaLaw(design, integral=integral, options=law_options(overrides))
         else:
             from controller.wing.px4_law import Px4Law
             from controller.wing.px4_params import law_params
