@@ -60,6 +60,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
     summary["seeds"] = [seeds.start, seeds.stop - 1]
     summary["command"] = (f"flightnode compare --airframe {airframe.name} --seeds {args.seeds} "
                           f"--first-seed {args.first_seed} --scenarios {','.join(chosen)}")
+    if args.save:
+        try:
+            with open(args.save, "w") as f:
+                json.dump(summary, f, default=float, indent=1)
+        except OSError as exc:
+            raise InputError(f"cannot write {args.save}: {exc}") from None
     if args.json:
         print(json.dumps(summary, default=float))
     else:
@@ -81,4 +87,5 @@ def add_compare(sub: argparse._SubParsersAction) -> None:
                    help="processes to fly in (default: one per core)")
     p.add_argument("--markdown", action="store_true", help="the table as Markdown (for the README)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--save", default=None, metavar="FILE.json", help="also write that JSON object to FILE")
     p.set_defaults(func=cmd_compare)

@@ -82,7 +82,7 @@ def test_the_airspeed_filter_and_the_pitot_conversion():
 def test_law_names_take_pxfour_parameters_and_refuse_others(design):
     p = law_params(design, "px4-default:FW_R_TC=0.7,FW_RR_P=0.02")
     assert (p.fw_r_tc_s, p.fw_rr_p) == (0.7, 0.02)
-    for bad in ("px5", "px4-default:FW_NOPE=1", "px4-default:FW_R_TC", "px4-default:FW_R_TC=-1", "ours:x=1", "ours:surface_time_constant_s=2"):
+    for bad in ("px5", "px4-default:FW_NOPE=1", "px4-default:FW_R_TC", "px4-default:FW_R_TC=-1", "ours:x=1"):
         with pytest.raises(InputError):
             STACK.controller(design, None, bad)
 

@@ -18,13 +18,13 @@ from typing import Any
 from aircraft.propulsion import FitResult, MotorParams, SimplifiedPropeller
 from aircraft.registry import AirframeDescription
 from aircraft.scenario import Scenario
-from aircraft.wing.linear import LinearModel, TrimPoint
+from aircraft.wing.linear import TRIM_AIRSPEED_MPS, LinearModel, TrimPoint
 from aircraft.wing.params import WingParams
 from common.errors import InputError
 from controller.flight_controller import FlightController, ShadowObserver
-from controller.stack import FlightStack
+from controller.stack import FlightStack, Telemetry
 from controller.wing.design import Design, DesignOptions, PointDesign
-from controller.wing.law import Reference, UPhiGammaLaw, law_options
+from controller.wing.law import Reference, UPhiGammaLaw
 from observer.luenberger import NAN_ESTIMATE, LuenbergerObserver, divergence
 from observer.model import KINDS, ObserverPoint
 
@@ -76,10 +76,10 @@ def shadow_kind(kind: str) -> str:
 class WingStack(FlightStack):
     estimators = ("improved", "baseline")
     laws = ("ours", "px4", "px4-default")
-    design_sources = ("aircraft.propulsion", "aircraft.jsbsim_plant", "aircraft.scenario",
-                      "aircraft.wing", "observer", "controller.wing.design",
+    design_sources = ("aircraft.propulsion", "aircraft.jsbsim_plant", "aircraft.jsbsim_xml",
+                      "aircraft.scenario", "aircraft.wing", "observer", "controller.wing.design",
                       "controller.wing.synthesis", "common.units", "common.earth",
-                      "common.artefact")
+                      "common.artefact", "common.discrete")
     design_types = (Design, DesignOptions, PointDesign, LinearModel, TrimPoint, ObserverPoint,
                     WingParams, MotorParams, SimplifiedPropeller, FitResult)
     log_columns = LOG_COLUMNS
@@ -89,17 +89,15 @@ class WingStack(FlightStack):
     node_record_columns = NODE_RECORD_COLUMNS
     sweeps = MappingProxyType({"sensitivity": "the airspeed probe's error against an accelerometer "
                                               "bias and a propeller-model error (in process)"})
-    # ours (and ours with its surface commands filtered) against the PX4-style baseline flying
-    # on the observer's airspeed, and on a pitot
-    comparison = MappingProxyType({"ours": ("ours", False),
-                                   "ours, surfaces filtered": ("ours:surface_time_constant_s=0.05", False),
-                                   "px4": ("px4", False), "px4 + pitot": ("px4", True)})
+    # ours against the PX4-style baseline flying on the observer's airspeed, and on a pitot
+    comparison = MappingProxyType({"ours": ("ours", False), "px4": ("px4", False),
+                                   "px4 + pitot": ("px4", True)})
     comparison_scenarios = ("steps", "gusts", "paper")
-
 
     # --- design ---------------------------------------------------------------------------------
     def design_options(self, method: str | None = None, airspeed_mps: float | None = None,
-                       min_real_part: float | None = None) -> DesignOptions:
+                       min_real_part: float | None = None, position: str | None = None) -> DesignOptions:
+        """The wing's observers read the IMU alone: its design does not depend on ``position``."""
         given = {"method": method, "airspeed_mps": airspeed_mps, "min_real_part": min_real_part}
         return DesignOptions(**{k: v for k, v in given.items() if v is not None})
 
@@ -124,9 +122,9 @@ class WingStack(FlightStack):
         from controller.wing.report import design_text
         return design_text(report)
 
-    def trim_report(self, airframe: AirframeDescription, airspeed_mps: float) -> dict:
+    def trim_report(self, airframe: AirframeDescription, airspeed_mps: float | None) -> dict:
         from controller.wing.report import trim_report
-        return trim_report(airframe.params, airspeed_mps)
+        return trim_report(airframe.params, TRIM_AIRSPEED_MPS if airspeed_mps is None else airspeed_mps)
 
     def trim_text(self, report: dict) -> str:
         from controller.wing.report import trim_text
@@ -136,8 +134,8 @@ class WingStack(FlightStack):
     def imu_rate_hz(self, design: Design) -> float:
         return design.options.imu_rate_hz
 
-    def airspeed_mps(self, design: Design) -> float:
-        return design.options.airspeed_mps
+    def world_choices(self, design: Design) -> dict[str, Any]:
+        return {"airspeed_mps": design.options.airspeed_mps}
 
     def start_point(self, design: Design) -> TrimPoint:
         return design.nominal.model.trim
@@ -145,22 +143,31 @@ class WingStack(FlightStack):
     def controller(self, design: Design, estimator: str | None = None,
                    law: str | None = None, integral: bool = True) -> FlightController:
         """``law``: ``ours`` (paper 000's, the default) or the PX4-style baseline, ``px4`` (its
-        tuned gains) or ``px4-default`` (PX4's defaults); each may take ``:NAME=VALUE,...``:
-        ours its run-time options (``controller.wing.law.LawOptions``), the baseline PX4
+        tuned gains) or ``px4-default`` (PX4's defaults), either with ``:NAME=VALUE,...`` PX4
         parameters set on top (``controller.wing.px4_params.law_params``)."""
-        name = law or self.laws[0]
-        base, _, overrides = name.partition(":")
-        if base not in self.laws:
-            raise InputError(f"law {law!r}: one of {', '.join(self.laws)} (each may take "
-                             ":NAME=VALUE,... options)")
-        if base == "ours":
-            flown: Any = UPhiGammaLaw(design, integral=integral, options=law_options(overrides))
+        name = self.law_for(None, law)
+        if name == "ours":
+            flown: Any = UPhiGammaLaw(design, integral=integral)
         else:
             from controller.wing.px4_law import Px4Law
             from controller.wing.px4_params import law_params
             flown = Px4Law(design, law_params(design, name))
         return FlightController(design_observer(design, estimator or self.estimators[0]), flown,
                                 acquisition_updates(design), divergence)
+
+    def law_for(self, scenario: Scenario | None, law: str | None) -> str:
+        """As the core's, a px4 law's name with its ``:NAME=VALUE,...`` kept (checked when the
+        law is made)."""
+        base, colon, overrides = (law or "").partition(":")
+        chosen = super().law_for(scenario, base or None)
+        if colon and not chosen.startswith("px4"):
+            raise InputError(f"law {law!r}: only the px4 laws take :NAME=VALUE,... PX4 parameters")
+        return chosen + colon + overrides
+
+    def telemetry(self, e: Any) -> Telemetry:
+        """The observer's attitude and rates and its airspeed û; no heading (the observer has
+        none)."""
+        return Telemetry(e.phi_rad, e.theta_rad, None, e.p_radps, e.q_radps, e.r_radps, e.airspeed_mps)
 
     def shadow(self, design: Design, estimator: str) -> ShadowObserver:
         kind = shadow_kind(estimator)
