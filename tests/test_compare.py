@@ -45,16 +45,36 @@ def test_every_law_flew_every_scenario_on_the_same_seeds(summary):
             assert v["n"] in (0, 1, 2) and (v["n"] == 0 or v["median"] <= v["p90"] + 1e-12)
 
 
-def test_what_the_table_shows(summary):
-    """Ours holds every claim of steps and gusts; the baseline fails the bank's (it cannot bank
-    this wing, controller/wing/px4_analysis.py); the table renders as text and as Markdown."""
-    from controller.wing.comparison import comparison_text
+def test_both_laws_fly_the_claims_that_apply_to_them(summary):
+    """Ours holds every claim of every scenario. No claim on phi applies to the baseline (it
+    cannot bank this wing: the roll channel's right-half-plane zero, controller/wing/px4_analysis.py),
+    and it fails them; of the others it holds, in gusts, every one (bank below 60 deg, RMS e_u)
+    and, in steps, every one but the settling of u after the 5 m/s step (TECS's integrators
+    take about 12.5 s to bring the airspeed into the 2 % band, the claim allows 12); in paper it
+    fails two that apply, gamma held at its limit and the final e_u: TECS's climb limit
+    FW_T_CLMB_MAX is a constant of the trim airspeed, where ours takes the thrust-limited slope
+    at its airspeed from the model."""
+    from controller.wing.comparison import applies
     f = summary["failures"]
-    assert f["ours"]["steps"]["failed"] == f["ours"]["gusts"]["failed"] == 0
-    assert f["px4"]["steps"]["failed"] == 2 and "steady |e_phi|" in f["px4"]["steps"]["claims_failed"]
+    assert all(f["ours"][s]["failed"] == 0 for s in summary["scenarios"])
+    for label in ("px4", "px4 + pitot"):
+        assert all(f[label][s]["failed"] == 2 for s in summary["scenarios"])
+        assert f[label]["gusts"]["failed_applying"] == 0
+        assert {k for k in f[label]["steps"]["claims_failed"] if applies("px4", k)} <= {
+            "u settles in the 2 % band (1 = yes)"}
+        assert {"steady |e_phi|", "RMS e_phi in turbulence (rad)"} <= {*f[label]["steps"]["claims_failed"],
+                                                                       *f[label]["gusts"]["claims_failed"]}
+        paper = {k for k in f[label]["paper"]["claims_failed"] if applies("px4", k)}
+        assert paper == {"gamma held at its limit: |gamma - limit| (rad)", "final steady |e_u| (m/s)"}
+
+
+def test_the_table_renders_as_text_and_markdown(summary):
+    from controller.wing.comparison import comparison_text
+    assert summary["laws"] == {"ours": "ours", "px4": "px4", "px4 + pitot": "px4"}
     text = comparison_text(summary)
     markdown = comparison_text(summary, markdown=True)
     assert "px4 + pitot" in text and "made by: flightnode compare" in text
+    assert "final steady |e_phi| (rad)* (2)" in text   # marked: not a claim the baseline could meet
     rows = [line for line in markdown.splitlines() if line.startswith("| ")]
     assert len(rows) == 1 + len(summary["metrics"]) + len(summary["scenarios"])
     assert all(row.count(" | ") == 5 for row in rows)

@@ -192,14 +192,16 @@ def test_the_tuned_gains_are_what_the_procedure_found(wing_airframe, design):
 
 def test_the_tuned_baseline_flies_steps_but_cannot_bank(wing_airframe, design):
     """What tuning can do on this wing: the roll loop nearly off (the procedure's cheapest),
-    so that it holds the wings level and flies every step of u and gamma to its claims, but
-    every bank claim fails: the bank goes the wrong way (the steady bank of the linear
-    analysis is negative) and stays off after the reference returns to level."""
+    so that it holds the wings level and flies the steps of u and gamma to their steady
+    claims, but every bank claim fails: the bank goes the wrong way (the steady bank of the
+    linear analysis is negative) and stays off after the reference returns to level. The one
+    other claim it fails is the airspeed's settling after the +5 m/s step (TECS's integrators
+    bring it into the 2 % band in about 12.5 s, the claim allows 12)."""
     report = evaluate(fly_inprocess(wing_airframe, design, SCENARIOS["steps"],
                                     RunOptions(seed=1, law="px4")), design)
     failed = _failed(report)
     assert report["safety"]["completed"] and failed
-    assert all("phi" in name for name in failed)
+    assert [name for name in failed if "phi" not in name] == ["segment 1 u settles in the 2 % band (1 = yes)"]
     assert any("segment 2 steady |e_phi|" == name for name in failed)
     assert report["steady_errors"][2]["phi"] - 0.5 > 0.0   # asked -0.5 rad, it banked to the right
     assert all(a["px4_steady_bank_per_asked"] < 0.0 and a["px4_stable"]
@@ -239,3 +241,27 @@ def test_the_baseline_over_mavlink_flies_on_the_pitot_as_in_process(tmp_path):
     for k in ("u", "phi", "gamma"):
         assert mav["tracking_rms"][k] == pytest.approx(inproc["tracking_rms"][k], rel=2e-3)
     assert observer["tracking_rms"]["u"] != pytest.approx(inproc["tracking_rms"]["u"], rel=1e-4)
+
+
+def test_the_wing_variant_changes_cn_beta_alone_and_registers(tmp_path, monkeypatch):
+    """``scripts/wing_variant.py`` (the what-if of docs/px4-baseline.md): the wing's model with
+    one number changed, the yawing moment's Cn_beta, an airframe found on the search path."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from aircraft.registry import PATH_VARIABLE, find_airframe
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, "scripts/wing_variant.py", "--cn-beta", "0.02", "--out",
+                          str(tmp_path)], cwd=root, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    original = (root / "aircraft" / "wing" / "wing.xml").read_text().splitlines()
+    variant = (tmp_path / "wing_cnb" / "wing_cnb.xml").read_text().splitlines()
+    changed = [(a, b) for a, b in zip(original, variant) if a != b]
+    assert len(original) == len(variant) and len(changed) == 1
+    assert "-0.00040" in changed[0][0] and "0.02" in changed[0][1] and "aero/beta-rad" in changed[0][1]
+    monkeypatch.setenv(PATH_VARIABLE, str(tmp_path))
+    assert find_airframe("wing_cnb").name == "wing_cnb"
+    bad = subprocess.run([sys.executable, "scripts/wing_variant.py", "--cn-beta", "nan", "--out",
+                          str(tmp_path)], cwd=root, capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "--cn-beta must be a number" in bad.stderr

@@ -11,11 +11,17 @@ from flightnode.harness import RunOptions, fly_inprocess
 
 
 @pytest.fixture(scope="module")
-def report(wing_airframe, wing):
-    design = build_design(wing)
+def design(wing):
+    return build_design(wing)
 
+
+@pytest.fixture(scope="module", params=["ours", "px4"])
+def report(request, wing_airframe, design):
+    """The sweep flown by each law: the probe's errors are the observer's, whichever law flies
+    on it (the PX4-style baseline flies TECS on the observer's airspeed, as ``fly --law px4
+    --scenario sensitivity`` does)."""
     def fly(scenario, **run_options):
-        return fly_inprocess(wing_airframe, design, scenario, RunOptions(**run_options))
+        return fly_inprocess(wing_airframe, design, scenario, RunOptions(law=request.param, **run_options))
 
     return run_sensitivity(design, fly, seed=5)
 

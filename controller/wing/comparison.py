@@ -4,7 +4,11 @@ Each flight's report is ``controller.wing.claims.evaluate``'s, on the true state
 scenario, every metric is summarised over the seeds by its median and its 90th percentile (the
 worse tail: every metric here is better smaller), over the flights that completed; the flights
 that failed a claim of their scenario, and those that did not complete (the estimate or the
-plant diverged), are counted apart, with the claims that failed most.
+plant diverged), are counted apart, with the claims that failed.
+
+Not every claim applies to every law (:func:`applies`): the PX4-style cascade cannot bank this
+wing (the roll channel's right-half-plane zero, docs/px4-baseline.md), so no claim on phi is
+one it could meet; the flights that failed a claim that does apply are counted too.
 """
 
 from __future__ import annotations
@@ -89,6 +93,18 @@ METRICS: dict[str, tuple[tuple[str, str, Callable[[dict], float]], ...]] = {
 """Per scenario: (metric, unit, its value in a report)."""
 
 
+NOT_APPLYING = {"px4": re.compile(r"\bphi\b|e_phi")}
+"""Per law (its name before any ``:``, ``px4-default`` as ``px4``): the claims it cannot meet
+by its structure, whatever its tuning."""
+
+
+def applies(law: str | None, claim: str) -> bool:
+    """Whether the claim named ``claim`` is one the law ``law`` could meet (module docstring)."""
+    base = (law or "").partition(":")[0].removesuffix("-default")
+    pattern = NOT_APPLYING.get(base)
+    return pattern is None or pattern.search(claim) is None
+
+
 def _claim_family(name: str) -> str:
     """A claim's name without its segment number (``segment 2 phi settles`` -> ``phi settles``)."""
     return re.sub(r"^segment \d+ ", "", name)
@@ -113,9 +129,12 @@ def compare(reports: Mapping[str, Mapping[str, Sequence[dict]]]) -> dict:
             flown = reports[label][s]
             done = [r for r in flown if r["safety"]["completed"] and r["safety"]["finite"]]
             failed = [r for r in flown if not r["passed"]]
+            failed_applying = [r for r in failed
+                               if any(not c["ok"] and applies(r.get("law"), c["name"]) for c in r["claims"])]
             claims = Counter(family for r in failed
                              for family in {_claim_family(c["name"]) for c in r["claims"] if not c["ok"]})
             failures[label][s] = {"flights": len(flown), "failed": len(failed),
+                                  "failed_applying": len(failed_applying),
                                   "diverged": len(flown) - len(done),
                                   "claims_failed": dict(claims.most_common())}
     for s in scenarios:
@@ -125,7 +144,9 @@ def compare(reports: Mapping[str, Mapping[str, Sequence[dict]]]) -> dict:
                 done = [r for r in reports[label][s] if r["safety"]["completed"] and r["safety"]["finite"]]
                 cells[label] = _stats([value(r) for r in done])
             rows.append({"scenario": s, "metric": name, "unit": unit, "values": cells})
-    return {"labels": labels, "scenarios": scenarios, "metrics": rows, "failures": failures,
+    laws = {label: next((r.get("law") for fl in reports[label].values() for r in fl), None)
+            for label in labels}
+    return {"labels": labels, "laws": laws, "scenarios": scenarios, "metrics": rows, "failures": failures,
             "statistic": "median (90th percentile) over the seeds, of the flights that completed"}
 
 
@@ -145,9 +166,9 @@ def comparison_text(summary: dict, markdown: bool = False) -> str:
     rows = []
     for s in summary["scenarios"]:
         f = summary["failures"]
-        rows.append((s, "flights failing a claim / diverged", "",
-                     *(f"{f[label][s]['failed']} / {f[label][s]['diverged']} of {f[label][s]['flights']}"
-                       for label in labels)))
+        rows.append((s, "flights failing a claim (one that applies) / diverged", "",
+                     *(f"{f[label][s]['failed']} ({f[label][s]['failed_applying']}) / "
+                       f"{f[label][s]['diverged']} of {f[label][s]['flights']}" for label in labels)))
         for m in (m for m in summary["metrics"] if m["scenario"] == s):
             rows.append((s, m["metric"], m["unit"], *(_cell(m["values"][label], m["unit"]) for label in labels)))
     seeds = summary.get("seeds")
@@ -155,11 +176,12 @@ def comparison_text(summary: dict, markdown: bool = False) -> str:
     if summary.get("command"):
         head.append(f"made by: {summary['command']}")
     out = head + ["", render(rows, ("scenario", "metric", "unit", *labels)), ""]
-    out.append("Claims failed most (flights):")
+    out.append("Claims failed (flights; * one the law cannot meet by its structure):")
     for label in labels:
+        law = summary.get("laws", {}).get(label)
         for s in summary["scenarios"]:
             claims = summary["failures"][label][s]["claims_failed"]
             if claims:
-                top = ", ".join(f"{k} ({v})" for k, v in list(claims.items())[:3])
-                out.append(f"- {label}, {s}: {top}")
+                out.append(f"- {label}, {s}: " + ", ".join(
+                    f"{k}{'' if applies(law, k) else '*'} ({v})" for k, v in claims.items()))
     return "\n".join(out)
