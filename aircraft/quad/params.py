@@ -52,7 +52,8 @@ def spin_property(n: int) -> str:
 
 
 class QuadModelError(AirframeError):
-    """The quadrotor's parameter file is unusable (base of the errors below)."""
+    """The quadrotor's parameters are unusable: its file, or a model made from them that is not a
+    physical quadrotor or cannot reach its operating point (base of the errors below)."""
 
 
 class QuadParameterError(QuadModelError):

@@ -36,7 +36,7 @@ import numpy as np
 
 from aircraft.quad.linear import HoverModel
 from aircraft.quad.linear import Subsystem as LinearSubsystem
-from aircraft.quad.params import CHANNEL_NAMES, RPM_PER_RADPS, QuadParams
+from aircraft.quad.params import CHANNEL_NAMES, RPM_PER_RADPS, QuadModelError, QuadParams
 from common.units import G_MPS2
 
 N_ROTORS = 4
@@ -48,10 +48,6 @@ _ROTOR_QUADRANTS = ((1.0, 1.0), (-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0))   # sign
 
 PAPER_002_COEFFICIENTS = (0.25, 0.76, -9.8, 0.34, 12.74)
 """Paper 002 section IV: (f1, f2, f3, f4, f5) of its quadrotor, for comparison."""
-
-
-class QuadModelError(ValueError):
-    """A parameter set that is not a physical quadrotor, or an operating point it cannot reach."""
 
 
 @dataclass(frozen=True)
