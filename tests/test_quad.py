@@ -57,13 +57,15 @@ def stack(quad):
 def designs(quad, stack):
     """The design of each position source, computed once (JSBSim hover, then the gains)."""
     return {p: obtain_design(quad, stack, stack.design_options(position=p), compute_here=True)
-            for p in ("mocap", "none")}
+            for p in ("mocap", "gps", "none")}
 
 
-def fly(quad, stack, designs, name: str, law: str | None = None, seed: int = 0):
+def fly(quad, stack, designs, name: str, law: str | None = None, seed: int = 0, position: str | None = None):
     scenario = quad.load_scenarios()[name]
-    design = designs[scenario.world.position_source or quad.position_source]
-    log = fly_inprocess(quad, design, scenario, RunOptions(law=stack.law_for(scenario, law), seed=seed))
+    position = position or scenario.world.position_source or quad.position_source
+    design = designs[position]
+    log = fly_inprocess(quad, design, scenario, RunOptions(law=stack.law_for(scenario, law), seed=seed,
+                                                           position_source=position))
     report = stack.evaluate(log, design)
     return log, report
 
@@ -176,6 +178,22 @@ def test_quad_yz_flies_section_4_6(quad, stack, designs):
     assert report["figures"]["hovering_from_s"] < 4.5
     assert 0.2 < report["figures"]["roll_max_rad"] <= 0.5     # table 4.1's limit on the tilt asked
     assert report["estimation"]["position_rms_m"] < 0.005     # motion capture's millimetres
+
+
+def test_quad_yz_on_gps_holds_its_estimate_from_the_rests_origin(quad, stack, designs):
+    """On GPS (1.5 m of slow Gauss-Markov error) the estimate starts where the aircraft rests (the
+    mean fix of the rest is the local origin) and carries only the error's drift since: it holds
+    (1, 1) m as estimated within the barometer's 0.25 m, the estimate within the GPS's sigma."""
+    log, report = fly(quad, stack, designs, "quad-yz", seed=1, position="gps")
+    assert report["passed"], report["claims"]
+    names = [c["name"] for c in report["claims"]]
+    assert "horizontal estimate error within the GPS's sigma (m)" in names
+    assert not any("5 cm" in n for n in names)
+    f = report["figures"]
+    assert f["gps_drift_max_m"] < 1.0 and f["hovering_from_s"] < 4.5
+    t = log["t_s"]
+    take_off = t < log.scenario.segments[1].start_s + 0.2
+    assert np.max(np.abs(log["east_m"][take_off])) < 0.1      # no sideways jump to the GPS's error
 
 
 def test_quad_sine_tracks_lands_gently_and_cuts_its_motors(quad, stack, designs):

@@ -8,7 +8,11 @@ estimation errors are measured against the truth too). The scenario's ``claims``
   at full duty, or paper 001's limiter at the motors' limit: on a charged battery the limiter's
   +0.90 N is more than Kp x 1 m, so it is the motors' duty that saturates, as the battery sags
   under the rotors' acceleration);
-* ``yz`` (quad-yz, section 4.6): the y (east) step rises in about 1.5 s, hovering there by t ~ 4 s;
+* ``yz`` (quad-yz, section 4.6): the y (east) step rises in about 1.5 s, hovering there by t ~ 4 s
+  (paper 001's motion capture). On GPS the aircraft holds its estimate, which carries the GPS
+  error's drift since the rest (tenths of a metre in seconds), and its height the barometer's
+  (0.25 m): the horizontal step is judged on the estimate, the hover in the barometer's band, and
+  the estimate against the truth within the GPS's own sigma;
 * ``sine`` (quad-sine, section 3.6.1): tracks the sine, never below the ground, touches down
   gently (vertical speed at touch-down), does not bounce, ends landed with the motors off;
 * ``velocity`` (quad-velocity, paper 002 Fig. 7): the traditional scheme's velocity reaches
@@ -37,6 +41,9 @@ ALTITUDE_SETTLING_S = 2.0
 Y_RISE_S = (1.0, 2.0)
 HOVER_BY_S = 4.5
 HOVER_BAND_M, HOVER_BAND_MPS = 0.05, 0.05
+# on GPS and the barometer: the barometer's 1 sigma (``observer.quad.BARO``) for the height, the
+# same band for the estimated east position and velocity
+GPS_HOVER_BAND_M, GPS_HOVER_BAND_MPS = 0.25, 0.25
 # a landing no faster than PX4's default landing speed (MPC_LAND_SPEED, 0.7 m/s) is gentle
 TOUCHDOWN_MPS = 0.7
 # the feet's springs compress about 1 mm at rest; below the floor means more than this
@@ -212,12 +219,25 @@ def evaluate(log, design: QuadDesign) -> dict:
         _, end = _segment_start(log, 2)
         responses["take-off height"] = response(t, h, a, end, -log["down_ref_m"][t >= a][0])
         a, b = _segment_start(log, 2)
-        r = responses["y (east) step"] = response(t, log["east_m"], a, b, log["east_ref_m"][t >= a][0])
-        hover = hover_by(t, [log["east_m"] - log["east_ref_m"], log["ve_mps"], h + log["down_ref_m"]],
-                         [HOVER_BAND_M, HOVER_BAND_MPS, HOVER_BAND_M])
+        on_gps = design.options.position_source == "gps"
+        east, ve = (log["east_est_m"], log["ve_est_mps"]) if on_gps else (log["east_m"], log["ve_mps"])
+        band_m, band_mps = (GPS_HOVER_BAND_M, GPS_HOVER_BAND_MPS) if on_gps else (HOVER_BAND_M, HOVER_BAND_MPS)
+        r = responses["y (east) step"] = response(t, east, a, b, log["east_ref_m"][t >= a][0])
+        hover = hover_by(t, [east - log["east_ref_m"], ve, h + log["down_ref_m"]], [band_m, band_mps, band_m])
         extra["hovering_from_s"] = hover
         extra["roll_max_rad"] = float(np.max(np.abs(log["phi"])))
-        if kind == "yz":
+        if kind == "yz" and on_gps:
+            # each 10 Hz fix moves the estimate: its 10-90 % rise is no measure of the loop's speed
+            gps_sigma_m = design.options.source().position_sigma_m[0]
+            flown = t >= a
+            drift = np.hypot(log["north_est_m"] - log["north_m"], log["east_est_m"] - log["east_m"])[flown]
+            extra["gps_drift_max_m"] = float(np.max(drift))
+            claims += [claim("y step as estimated: rise 10-90 % (s) below", r["rise_s"], Y_RISE_S[1]),
+                       claim(f"hovering at (y, z) = (1, 1) m, y as estimated, within {band_m:g} m and "
+                             f"{band_mps:g} m/s from t (s)", hover, HOVER_BY_S),
+                       claim("horizontal estimate error within the GPS's sigma (m)",
+                             extra["gps_drift_max_m"], gps_sigma_m)]
+        elif kind == "yz":
             claims += [claim("y step: rise 10-90 % (s) above", r["rise_s"], Y_RISE_S[0], ">"),
                        claim("y step: rise 10-90 % (s) below", r["rise_s"], Y_RISE_S[1]),
                        claim("hovering at (y, z) = (1, 1) m within 5 cm and 5 cm/s from t (s)",

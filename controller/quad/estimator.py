@@ -7,7 +7,10 @@ fix, the battery's voltage) and runs, on the estimators of ``observer.quad``:
 1. **On the ground, a rest calibration** (the design's ``calibration_s``, the flight
    controller's warm-up, motors off): the gyro's bias (the mean rate), the tilt (the mean
    specific force), the barometer's zero (its mean pressure altitude is the floor's, the CG
-   ``rest_height_m`` above it) and the heading (motion capture's, else the magnetometer's).
+   ``rest_height_m`` above it), GPS's origin (its mean horizontal fix is where the aircraft
+   rests, as PX4's EKF2 sets its local origin at the fix it starts from: positions then carry
+   the GPS error's drift since the rest, not the error itself) and the heading (motion
+   capture's, else the magnetometer's).
 2. Then, each sample: the attitude and position filter (``QuadEstimator``: Mahony with the
    position filter's acceleration as reference for the ``aided`` kind, the hover assumption for
    ``unaided``), corrected by the position source: motion capture's position (mm) and heading;
@@ -77,6 +80,11 @@ def divergence(state: QuadState) -> str | None:
     return None
 
 
+def _gps_ned_m(fix: Any) -> tuple[float, float, float]:
+    """A GPS fix in the field's local NED frame (m)."""
+    return local_ned_m(fix.lat_deg, fix.lon_deg, fix.alt_msl_m - HOME_ALT_M)
+
+
 def mocap_heading_rad(quaternion: Sequence[float]) -> float:
     """The heading (ZYX yaw) of a body-to-NED quaternion (w, x, y, z)."""
     w, x, y, z = quaternion
@@ -110,6 +118,8 @@ class QuadStateEstimator:
         self._rest_down_m = -(design.start.rest_height_m if design.start is not None else 0.0)
         self._cal = RestCalibration()
         self._baro_sum, self._baro_n = 0.0, 0
+        self._gps_sum_m, self._gps_n = (0.0, 0.0), 0
+        self._gps_origin_m = (0.0, 0.0)       # north, east of the rest's mean fix
         self._mag_sum = [0.0, 0.0, 0.0]
         self._mag_n = 0
         self._fix: Any = None                 # the last fix during the calibration
@@ -153,6 +163,11 @@ class QuadStateEstimator:
         if aiding.mag_gauss is not None:
             self._mag_sum = [s + m for s, m in zip(self._mag_sum, aiding.mag_gauss)]
             self._mag_n += 1
+        if self._source == "gps" and aiding.gps is not None:
+            north_m, east_m, _ = _gps_ned_m(aiding.gps)
+            self._gps_sum_m = (self._gps_sum_m[0] + north_m, self._gps_sum_m[1] + east_m)
+            self._gps_n += 1
+            self._gps_origin_m = (self._gps_sum_m[0] / self._gps_n, self._gps_sum_m[1] / self._gps_n)
         fix = self._position_fix(aiding)
         if fix is not None:
             self._fix = fix
@@ -201,7 +216,9 @@ class QuadStateEstimator:
             return fix.position_ned_m, None, (aiding.time_usec - fix.time_usec) * 1e-6, (0, 1, 2)
         if self._source == "gps" and aiding.gps is not None:
             g = aiding.gps
-            return (local_ned_m(g.lat_deg, g.lon_deg, g.alt_msl_m - HOME_ALT_M), g.vel_ned_mps,
+            north_m, east_m, down_m = _gps_ned_m(g)
+            origin_n, origin_e = self._gps_origin_m
+            return ((north_m - origin_n, east_m - origin_e, down_m), g.vel_ned_mps,
                     (aiding.time_usec - g.time_usec) * 1e-6, (0, 1))
         return None
 
