@@ -170,7 +170,8 @@ def comparison_text(summary: dict, markdown: bool = False) -> str:
                      *(f"{f[label][s]['failed']} ({f[label][s]['failed_applying']}) / "
                        f"{f[label][s]['diverged']} of {f[label][s]['flights']}" for label in labels)))
         for m in (m for m in summary["metrics"] if m["scenario"] == s):
-            rows.append((s, m["metric"], m["unit"], *(_cell(m["values"][label], m["unit"]) for label in labels)))
+            rows.append((s, m["metric"], m["unit"],
+                         *(_cell(m["values"][label], m["unit"]) for label in labels)))
     seeds = summary.get("seeds")
     head = [f"{summary['statistic']}" + (f"; seeds {seeds[0]}-{seeds[1]}" if seeds else "")]
     if summary.get("command"):

@@ -186,7 +186,8 @@ def tuning_text(record: dict) -> str:
             out.append(f"  {c['value']:<10.5g} cost {c['cost']:8.3f}  "
                        + (f"RMS e_u {c['rms_u_mps']:.2f} m/s, e_phi {c['rms_phi_deg']:.1f} deg, "
                           f"e_gamma {c['rms_gamma_deg']:.2f} deg, {c['failed_claims']} claims failed, "
-                          f"bank up to {c['bank_max_deg']:.0f} deg, elevons {c['elevon_rate_rms_degps']:.0f} deg/s"
+                          f"bank up to {c['bank_max_deg']:.0f} deg, "
+                          f"elevons {c['elevon_rate_rms_degps']:.0f} deg/s"
                           if c["completed"] else "diverged") + mark)
     out.append("")
     out.append("tuned: " + ", ".join(f"{k} = {v:g}" for k, v in record["params"].items()))

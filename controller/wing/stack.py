@@ -235,8 +235,6 @@ class WingStack(FlightStack):
         from controller.wing.sensitivity import plot
         plot(report, path)
 
-
-
     # --- the PX4-style baseline's parameters, its tuning, the comparison -------------------------
     def law_report(self, design: Design, law: str) -> dict:
         from controller.wing.px4_analysis import roll_analysis
