@@ -65,16 +65,18 @@ class FlightPool:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
 
-    def fly(self, flights: Sequence[Flight],
-            progress: Callable[[int, int], None] | None = None) -> list[dict]:
-        """The report of each flight, in order."""
+    def fly(self, flights: Sequence[Flight], progress: Callable[[int, int], None] | None = None,
+            each: Callable[[Flight, dict], None] | None = None) -> list[dict]:
+        """The report of each flight, in order; ``each(flight, report)`` as each one comes."""
         # in a worker, silence the flights' warnings; here, leave the caller's logging alone
         quiet = self._quiet and self._pool is not None
         tasks = [(self._name, self._design, f, quiet) for f in flights]
         reports = self._pool.map(_fly_one, tasks) if self._pool is not None else map(_fly_one, tasks)
         out: list[dict] = []
-        for report in reports:
+        for flight, report in zip(flights, reports):
             out.append(report)
+            if each is not None:
+                each(flight, report)
             if progress is not None:
                 progress(len(out), len(tasks))
         return out

@@ -15,11 +15,19 @@ ROOT = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
 
 
+def _compare(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "flightnode.cli", "compare", *args], cwd=ROOT, env=ENV,
+                          capture_output=True, text=True, timeout=900)
+
+
 @pytest.fixture(scope="module")
-def summary() -> dict:
-    out = subprocess.run([sys.executable, "-m", "flightnode.cli", "compare", "--seeds", "2",
-                          "--first-seed", "5", "--json"], cwd=ROOT, env=ENV, capture_output=True,
-                         text=True, timeout=900)
+def reports(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("compare") / "reports.jsonl"
+
+
+@pytest.fixture(scope="module")
+def summary(reports) -> dict:
+    out = _compare("--seeds", "2", "--first-seed", "5", "--json", "--reports", str(reports))
     assert out.returncode == 0, out.stderr
     return json.loads(out.stdout)
 
@@ -78,3 +86,23 @@ def test_the_table_renders_as_text_and_markdown(summary):
     rows = [line for line in markdown.splitlines() if line.startswith("| ")]
     assert len(rows) == 1 + len(summary["metrics"]) + len(summary["scenarios"])
     assert all(row.count(" | ") == 5 for row in rows)
+
+
+def test_the_reports_kept_give_the_table_back_whole_or_cut_short(summary, reports, tmp_path):
+    """``--reports`` keeps each flight as it comes, seed by seed; ``--from`` makes the same
+    table of them without flying, and of a run cut short, the seeds every law flew in full."""
+    again = _compare("--from", str(reports), "--first-seed", "5", "--json")
+    assert again.returncode == 0, again.stderr
+    back = json.loads(again.stdout)
+    assert json.dumps([back["metrics"], back["failures"]]) == json.dumps([summary["metrics"], summary["failures"]])
+    assert back["seeds"] == [5, 6]
+    assert back["command"].startswith(summary["command"] + "; read back by flightnode compare --from")
+    lines = reports.read_text().splitlines()
+    assert len(lines) == 1 + 2 * 3 * 3 and [json.loads(x)["seed"] for x in lines[1:]] == [5] * 9 + [6] * 9
+    cut = tmp_path / "cut.jsonl"
+    cut.write_text("\n".join(lines[:-1]) + "\n")
+    short = json.loads(_compare("--from", str(cut), "--first-seed", "5", "--json").stdout)
+    assert short["seeds"] == [5, 5] and all(m["values"]["ours"]["n"] <= 1 for m in short["metrics"])
+    cut.write_text("{}\n")
+    bad = _compare("--from", str(cut))
+    assert bad.returncode == 2 and "is not a record of flightnode compare --reports" in bad.stderr

@@ -136,7 +136,7 @@ def compare(reports: Mapping[str, Mapping[str, Sequence[dict]]]) -> dict:
             failures[label][s] = {"flights": len(flown), "failed": len(failed),
                                   "failed_applying": len(failed_applying),
                                   "diverged": len(flown) - len(done),
-                                  "claims_failed": dict(claims.most_common())}
+                                  "claims_failed": dict(sorted(claims.items(), key=lambda kv: (-kv[1], kv[0])))}
     for s in scenarios:
         for name, unit, value in METRICS.get(s, ()):
             cells = {}
