@@ -106,13 +106,25 @@ def obtain_design(airframe: AirframeDescription, stack: FlightStack, options: An
     if say is not None:
         say(f"no cached design for these options: computing it in a child process (cached in "
             f"{path.parent})")
-    argv = [sys.executable, "-m", "flightnode.cli", "design", "--airframe", airframe.name,
-            "--options-json", artefact.canonical(options), "--out", str(path)]
+    argv, path = design_child(airframe, stack, options)
     done = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                           timeout=_CHILD_TIMEOUT_S)
     if done.returncode != 0:
-        lines = [line for line in done.stderr.strip().splitlines() if line.strip()]
-        cause = lines[-1] if lines else f"exit code {done.returncode}"
-        cause = cause.removeprefix("flightnode design: error: ")
-        raise DesignUnavailable(f"the design could not be computed: {cause}", done.returncode)
+        raise DesignUnavailable(f"the design could not be computed: {child_failure(done.stderr, done.returncode)}",
+                                done.returncode)
     return read_design(path, airframe, stack)
+
+
+def design_child(airframe: AirframeDescription, stack: FlightStack, options: Any) -> tuple[list[str], Path]:
+    """The command that computes the design of ``options`` in a child process (the flight node
+    and its ground-station link never load the simulator), and the cache file it writes."""
+    path = cached_path(airframe, stack, options)
+    return ([sys.executable, "-m", "flightnode.cli", "design", "--airframe", airframe.name,
+             "--options-json", artefact.canonical(options), "--out", str(path)], path)
+
+
+def child_failure(stderr: str, exit_code: int) -> str:
+    """What a design child that failed said, in one line."""
+    lines = [line for line in stderr.strip().splitlines() if line.strip()]
+    cause = lines[-1] if lines else f"exit code {exit_code}"
+    return cause.removeprefix("flightnode design: error: ")

@@ -141,3 +141,36 @@ class FlightController:
         # warm-up the law has given no command, so it has nothing to advance)
         ahead = self.law.advance_and_command(estimate, ref) if self.engaged else self._hold_command
         self._ahead = (ref, ahead)
+
+    # --- another source of commands (the ground-station link's modes, controller.gcs) --------
+    def applied(self, cmd: Any) -> None:
+        """The command applied this period instead of the law's (the sticks in a manual mode,
+        the failsafe actuators when disarmed): the estimator's update takes it, since it
+        predicts from what the actuators did. Called between :meth:`command` and
+        :meth:`update`."""
+        if self._pending is not None:
+            accel, gyro, _ = self._pending
+            self._pending = (accel, gyro, cmd)
+        self.last_command = cmd
+
+    def discard_ahead(self) -> None:
+        """Forget the command computed ahead (the law's states were restarted since)."""
+        self._ahead = None
+
+    def carry_on_from(self, other: FlightController, ahead: Any) -> None:
+        """Take over from ``other`` at a tick boundary (after its :meth:`update`): its
+        reference, estimate, counts and warm-up, with ``ahead`` (this controller's law's
+        command for the same estimate and reference) as the next period's command. The
+        estimator's and the law's own states are the flight stack's to carry over first."""
+        self.reference = other.reference
+        self.estimate = other.estimate
+        self.last_command = other.last_command
+        self.rejected_samples = other.rejected_samples
+        self._ticks = other._ticks
+        self._pending = None
+        self._ahead = (self.reference, ahead)
+
+    @property
+    def command_ahead(self) -> Any:
+        """The command computed ahead for the next period (None: none yet)."""
+        return None if self._ahead is None else self._ahead[1]

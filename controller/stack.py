@@ -146,3 +146,10 @@ class FlightStack(ABC):
     @abstractmethod
     def sweep_plot(self, report: dict, path: str) -> None:
         """The figure of a sweep, as a PNG."""
+
+    # --- the ground station ---------------------------------------------------------------------
+    def gcs_profile(self) -> Any:
+        """The airframe's side of the ground-station link (a ``controller.gcs.profile.GcsProfile``:
+        its modes, parameters, sticks and failsafe), or None: then the node's link shows its
+        telemetry and a scenario's mode only (docs/gcs.md)."""
+        return None

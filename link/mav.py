@@ -155,8 +155,10 @@ class FrameParser:
         log_interval_s: float = 1.0,
         max_rescans_per_s: float = 2000.0,
         clock: Callable[[], float] = time.monotonic,
+        signing_key: bytes | None = None,
     ) -> None:
-        self._mav = new_mavlink(0, 0)
+        self._signing_key = signing_key
+        self._mav = self._new_mav()
         self.expected_sysid = expected_sysid
         self.name = name
         self._log_interval_s = log_interval_s
@@ -169,6 +171,24 @@ class FrameParser:
         self._rescan_tokens = max_rescans_per_s
         self._rescan_stamp_s = clock()
         self.rescans_skipped = 0
+
+    def _new_mav(self) -> MAVLink:
+        """The parser's MAVLink object. With a signing key (the ground-station link's
+        ``--signing-key``) signatures are checked, and a frame that is unsigned or wrongly signed
+        is still decoded, with ``get_signed()`` False, for the caller to refuse what it must
+        (pymavlink counts them in ``signing``); a good signature's timestamp must be newer
+        than the last of its stream (replays fail)."""
+        mav = new_mavlink(0, 0)
+        if self._signing_key is not None:
+            mav.signing.secret_key = self._signing_key
+            mav.signing.sign_outgoing = False
+            mav.signing.allow_unsigned_callback = lambda _mav, _msg_id: True
+        return mav
+
+    @property
+    def signing(self):
+        """pymavlink's signing state of the parser (its counters), or None without a key."""
+        return self._mav.signing if self._signing_key is not None else None
 
     @property
     def stats(self) -> LinkStats:
@@ -222,7 +242,7 @@ class FrameParser:
                 msg = mav.parse_char(b"")
         except Exception as exc:  # robust_parsing should make this unreachable; stay alive if not
             self._reject("bad_data", f"parser error {exc!r}; buffer dropped")
-            self._mav = new_mavlink(0, 0)
+            self._mav = self._new_mav()
             return good
         if mav.buf_index:
             # pymavlink only resets buf when fully consumed; keep just the unparsed tail

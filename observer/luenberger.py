@@ -295,3 +295,18 @@ class LuenbergerObserver:
     def estimate(self) -> StateEstimate:
         z = self._zl
         return StateEstimate(*z[:N_X], tuple(z[N_X:]), self.omega_radps, self.thrust_n)
+
+    def carry_on_from(self, other: LuenbergerObserver) -> None:
+        """Continue from another observer's state (the same airframe's, another design or
+        kind): its state, rotor, last inputs and what remains of its acquisition, so that a
+        ground station's re-design does not restart the estimate."""
+        self._zl = list(other._zl)
+        self.omega_radps = other.omega_radps
+        self.thrust_n = other.thrust_n
+        self._prev = None if other._prev is None else list(other._prev)
+        if self.kind != other.kind and self._prev is not None:
+            # the kinds differ in what they take as propulsion input (rotor thrust and torque,
+            # or the thrust command): restart it from this one's own next input
+            self._prev = None
+        self._h = None
+        self._acquiring = other._acquiring

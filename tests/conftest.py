@@ -2,7 +2,7 @@
 
 The artefact cache (designs, trims) of the whole session, and of every process it starts, is a
 fresh temporary folder: each session computes what it needs once, and never reads a user's
-cache nor writes into it.
+cache nor writes into it. So is the ground-station link's state (parameters, missions).
 """
 
 from __future__ import annotations
@@ -18,13 +18,17 @@ from aircraft.wing.linear import LinearModel, TrimPoint
 from aircraft.wing.params import WingParams
 from aircraft.wing.trim import linearise, trim_level
 from common.artefact import CACHE_VARIABLE
+from controller.gcs.bridge import STATE_VARIABLE
 
 _CACHE = tempfile.mkdtemp(prefix="flightnode-test-cache-")
 os.environ[CACHE_VARIABLE] = _CACHE
+_STATE = tempfile.mkdtemp(prefix="flightnode-test-state-")
+os.environ[STATE_VARIABLE] = _STATE
 
 
 def pytest_sessionfinish(session, exitstatus) -> None:
     shutil.rmtree(_CACHE, ignore_errors=True)
+    shutil.rmtree(_STATE, ignore_errors=True)
 
 
 @pytest.fixture(scope="session")

@@ -263,3 +263,43 @@ class UPhiGammaLaw:
         # positional, in Command's field order (twice as fast as by keyword, once per period)
         return Command(left, right, voltage, *elevator_aileron(left, right), thrust,
                        gamma_ref, limit, gamma_ref < ref.gamma_rad, saturated)
+
+    # --- taking over the controls (the ground-station link: controller.wing.gcs) -------------
+    def set_stall_margins(self, normal: float, approach: float) -> None:
+        """The lift protection's margins: Cl_max / ``normal`` in normal flight, Cl_max /
+        ``approach`` on approach (the defaults 1.14 and 1.05, see ``lift_per_weight_per_v2``)."""
+        v_stall = self.design.nominal.model.trim.stall_speed_mps
+        self._lift_per_v2 = {False: 1.0 / (normal * v_stall * v_stall),
+                             True: 1.0 / (approach * v_stall * v_stall)}
+
+    def reset(self, est: StateEstimate) -> None:
+        """Restart the law's states when it takes the controls back from the sticks or from the
+        failsafe actuators: the reference model at the estimated state (so that its output is
+        the estimated one and the integrators see no error yet), the integrators at zero, the
+        prefilter from the estimated outputs."""
+        t = self.design.nominal.model.trim
+        x_trim = (t.u_mps, t.v_mps, t.w_mps, 0.0, 0.0, 0.0, t.phi_rad, t.theta_rad)
+        self._xz = [e - x for e, x in zip(est[:8], x_trim)] + [0.0, 0.0, 0.0]
+        self._flown = None
+        self._pending = None
+
+    def take_over(self, previous: UPhiGammaLaw, est: StateEstimate, ref: Reference,
+                  target: Command) -> Command:
+        """This law (another design) carries on from ``previous`` bumplessly; its command.
+
+        The reference model and the prefilter continue where ``previous``'s were; the
+        integrators are set so that this law's command for ``est`` and ``ref`` gives the
+        elevator, aileron and thrust of ``target`` (the command ``previous`` computed for the
+        same estimate and reference): U = u0 + M (X^, R', z) is linear in z through -K_i, so z
+        solves -K_i z = target - U(z = 0), in least squares if K_i is singular (a pole design
+        with an integrator left out)."""
+        self._xz = list(previous._xz)
+        self._flown = previous._flown
+        self._pending = None
+        M, _, _ = self._point(est.u_mps)
+        _, r, _, _ = self._flown_reference(est, ref)
+        without = M @ np.array([*est[:8], *r, 0.0, 0.0, 0.0, 1.0])
+        want = np.array([target.elevator_rad, target.aileron_rad, target.thrust_cmd_n])
+        z = np.linalg.lstsq(M[:, 11:14], want - without, rcond=None)[0]
+        self._xz[8:] = z.tolist()
+        return self.command(est, ref)

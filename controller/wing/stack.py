@@ -207,5 +207,9 @@ class WingStack(FlightStack):
         from controller.wing.sensitivity import plot
         plot(report, path)
 
+    def gcs_profile(self) -> Any:
+        from controller.wing.gcs import PROFILE
+        return PROFILE
+
 
 STACK = WingStack()
