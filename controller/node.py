@@ -15,6 +15,17 @@ those the law used at that tick, and what the law flew), read back by ``common.r
 
 The plant ends a normal run with a HEARTBEAT in MAV_STATE_POWEROFF; a link that closes or
 goes silent without it is a plant failure and the node exits with EXIT_LINK_FAILURE.
+
+With a ground-station link (``gcs``, the airframe's ``FlightStack.gcs_profile()``) the node
+starts the link's own process (``controller.gcs.bridge``) and, every ``POLL_S`` of wall time,
+tells it its state and takes what it says: what to fly (a :class:`~controller.gcs.messages.
+Directive`: the law on a reference, the sticks on the actuators, the scenario, or the failsafe
+actuators when disarmed), live parameters, and a new design, which a thread reads and builds
+while the loop flies and which takes over at the next tick boundary without a jump in the
+actuators (``GcsProfile.transfer``). The parameters persist in the state directory and are read
+back at start (only with a ground-station link: a node without one, as ``flightnode fly`` runs
+it, flies its command line's options). Without a ground-station link none of this runs and
+the loop is the one it always was.
 """
 
 from __future__ import annotations
@@ -24,14 +35,15 @@ import json
 import logging
 import math
 import resource
+import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
 from aircraft.registry import find_airframe
-from common import record
-from common.earth import HOME_ALT_M
+from common import artefact, record
 from common.errors import InputError
 from common.stop import Stop, raise_stop_on_signals, restore_signals
 from controller.design_store import obtain_design, read_design
@@ -44,11 +56,10 @@ from link.contract import (
     UPDATED_ACCEL, UPDATED_GYRO,
 )
 from link.hil import pack_heartbeat
-from link.mav import FrameParser, new_mavlink, pack_message
+from link.mav import FrameParser, new_mavlink
 from link.tlog import TlogWriter
 from link.transport import (
-    DEFAULT_SPIN_S, LinkTimeout, PeerClosed, SpinWait, UdpEndpoint, connect_with_retry,
-    parse_endpoint,
+    DEFAULT_SPIN_S, LinkTimeout, PeerClosed, SpinWait, connect_with_retry, parse_endpoint,
 )
 
 log = logging.getLogger(__name__)
@@ -69,10 +80,15 @@ class NodeOptions:
     design: str | None = None                # design artefact file; None: the cache
     scenario: str | None = None              # None: hold the design references
     hil: str = "tcp:127.0.0.1:4560"
-    gcs: str | None = "udp:127.0.0.1:14550"
+    # the ground-station link's endpoints (controller.gcs.link): udp:HOST:PORT sends to a
+    # ground station, udpin:HOST:PORT listens for one; () none; None: PX4 SITL's for the instance
+    gcs: tuple[str, ...] | None = None
+    gcs_bind: str = "127.0.0.1"              # the local address of the udp: endpoints
+    instance: int = 0                        # PX4's multi-instance SITL: system id 1 + N, ports + N
+    signing_key: str | None = None           # a key file: writes from unsigned senders refused
+    state_dir: str | None = None             # parameters and mission; None: bridge.state_dir()
     timeout_s: float = 3.0                   # wall-clock wait for each HIL_SENSOR
     connect_timeout_s: float = 60.0
-    telemetry_rate_hz: float = 4.0           # GCS messages, wall clock
     tlog: str | None = None
     plant_system_id: int = PLANT_SYSTEM_ID
     status_interval_s: float | None = None
@@ -82,8 +98,17 @@ class NodeOptions:
     def __post_init__(self) -> None:
         if parse_endpoint(self.hil).scheme != "tcp":
             raise ValueError(f"the HIL link is TCP (lockstep), got {self.hil!r}")
-        if self.gcs is not None and parse_endpoint(self.gcs).scheme != "udp":
-            raise ValueError(f"the ground-station link is UDP, got {self.gcs!r}")
+        from controller.gcs.bridge import default_endpoints
+        from controller.gcs.link import parse_gcs_endpoint
+        if not 0 <= self.instance <= 200:
+            raise ValueError(f"instance {self.instance}: 0..200 (system id 1 + N)")
+        gcs = self.gcs
+        if isinstance(gcs, str):
+            gcs = (gcs,)
+        gcs = default_endpoints(self.instance) if gcs is None else tuple(g for g in gcs if g != "none")
+        for g in gcs:
+            parse_gcs_endpoint(g)   # ValueError naming what is wrong
+        object.__setattr__(self, "gcs", gcs)
         if not (math.isfinite(self.timeout_s) and self.timeout_s > 0.0):
             raise ValueError(f"timeout must be a positive number of seconds, got {self.timeout_s}")
         if self.record is not None and Path(self.record).suffix != ".npz":
@@ -119,18 +144,23 @@ class FlightNode:
                              f"{', '.join(scenarios)}")
         if options.observer is not None and options.observer not in stack.estimators:
             raise InputError(f"observer {options.observer!r}: one of {', '.join(stack.estimators)}")
-        if options.design is not None:
-            design = read_design(Path(options.design), airframe, stack,
-                                 {"method": options.method, "airspeed_mps": options.airspeed_mps})
-            if say is not None:
-                say(f"design from {options.design}")
+        self.profile = profile = stack.gcs_profile() if options.gcs else None
+        if options.gcs and profile is None:
+            log.warning("node: the %s has no ground-station profile: no ground-station link",
+                        airframe.name)
+        self.params = None
+        if profile is not None:
+            design, observer = self._design_with_parameters(options, say)
         else:
-            design = obtain_design(airframe, stack, stack.design_options(
-                method=options.method, airspeed_mps=options.airspeed_mps), compute_here=False, say=say)
+            design, observer = self._design_of_options(options, say), options.observer
+        if observer is not None and observer not in stack.estimators:
+            raise InputError(f"observer {observer!r}: one of {', '.join(stack.estimators)}")
         self.design = design
-        observer = options.observer or stack.estimators[0]
+        observer = observer or stack.estimators[0]
         self.observer_kind = observer
         self.controller = stack.controller(design, observer, options.law)
+        if self.params is not None:
+            profile.apply_live(design, self.controller, self.params.values)
         self.shadow = None
         self.rows: list[tuple] | None = None
         self._pending: tuple | None = None
@@ -147,30 +177,123 @@ class FlightNode:
         self._mav_type = airframe.mav_type
         self.mav = new_mavlink(NODE_SYSTEM_ID, NODE_COMPONENT_ID)
         self.parser = FrameParser(options.plant_system_id, name="node HIL link")
-        self.gcs_parser = FrameParser(None, name="node GCS link")
         self.samples = 0
         self.sim_time_s = 0.0
         self.gps = None          # last HIL_GPS: navigation display only
         self._controls = [0.0] * N_CONTROLS
+        # what the ground station has the node fly (controller.gcs); without one, always armed
+        # on the scenario's references or the law's level-flight reference
+        self.mode = "AUTO.MISSION" if self.scenario is not None else "STABILIZED"
+        self.armed = True
+        self.failsafe: str | None = None
+        self._override: str | None = None   # None: the law; "manual": the sticks; "disarmed"
+        self._sticks = None
+        self._directive_seq = 0
+        self._design_seq = 0
+        self._ready: tuple | None = None    # a new controller built by the design thread
+        self._building = False
+        self.scenario_left_s: float | None = None
+        self.gcs_bridge = None
+
+    def _design_of_options(self, options: NodeOptions, say, values: dict | None = None) -> Any:
+        """The design of the command line's options (a file, or the cache, or a child)."""
+        airframe, stack = self.airframe, self.stack
+        if options.design is not None:
+            design = read_design(Path(options.design), airframe, stack,
+                                 {"method": options.method, "airspeed_mps": options.airspeed_mps})
+            if say is not None:
+                say(f"design from {options.design}")
+            return design
+        return obtain_design(airframe, stack, stack.design_options(
+            method=options.method, airspeed_mps=options.airspeed_mps), compute_here=False, say=say)
+
+    def _design_with_parameters(self, options: NodeOptions, say) -> tuple[Any, str | None]:
+        """The design and the estimator of the persisted parameters, the command line's
+        explicit choices (--design, --method, --airspeed, --observer) over them; a persisted
+        design that cannot be had or fails its check gives way to the command line's."""
+        from controller.gcs.commander import vehicle_parameters
+        airframe, stack, profile = self.airframe, self.stack, self.profile
+        path = None
+        if options.state_dir != "none":
+            from controller.gcs.bridge import state_dir
+            folder = Path(options.state_dir) if options.state_dir else state_dir()
+            path = folder / f"{airframe.name}-{options.instance}" / "parameters.json"
+        from controller.gcs.params import ParamTable
+        self.params = params = ParamTable(vehicle_parameters(profile), path)
+        self.mission_path = None if path is None else path.with_name("mission.json")
+        if options.observer is not None:
+            params.load_values(profile.estimator_value(options.observer))
+        observer = profile.estimator(params.values) or options.observer
+        base = stack.design_options(method=options.method, airspeed_mps=options.airspeed_mps)
+        if options.design is None:
+            values = dict(params.values)
+            given = {"DSGN_METHOD": options.method, "DSGN_AIRSPD": options.airspeed_mps}
+            try:
+                wanted = profile.design_options(base, values)
+                for name, choice in given.items():   # the command line's explicit choices win
+                    if choice is not None:
+                        wanted = dataclasses.replace(wanted, **{
+                            "method" if name == "DSGN_METHOD" else "airspeed_mps": choice})
+                if wanted != base:
+                    design = obtain_design(airframe, stack, wanted, compute_here=False, say=say)
+                    why = profile.check_design(design, observer)
+                    if why is None:
+                        params.load_values(profile.design_values(design))
+                        return design, observer
+                    log.warning("node: the persisted design parameters give a design that fails "
+                                "its check (%s): the command line's design flies", why)
+            except InputError as exc:
+                log.warning("node: the persisted design parameters give no design (%s): the "
+                            "command line's design flies", exc)
+        design = self._design_of_options(options, say)
+        params.load_values(profile.design_values(design))
+        return design, observer
+
+    def _link_config(self) -> Any:
+        from controller.gcs.bridge import default_bind_ports, read_signing_key
+        from controller.gcs.link import parse_gcs_endpoint
+        from controller.gcs.messages import LinkConfig
+        opts = self.options
+        binds = iter(default_bind_ports(opts.instance) if opts.gcs == _default_gcs(opts.instance) else ())
+        endpoints = []
+        for text in opts.gcs:
+            listen, host, port = parse_gcs_endpoint(text)
+            endpoints.append((listen, host, port, opts.gcs_bind, 0 if listen else next(binds, 0)))
+        design_path = Path(opts.design) if opts.design else None
+        if design_path is None:
+            from controller.design_store import cached_path
+            design_path = cached_path(self.airframe, self.stack, self.stack.design_options_of(self.design))
+            if not design_path.is_file():
+                from controller.design_store import write_design
+                write_design(design_path, self.airframe, self.stack, self.design)
+        return LinkConfig(
+            airframe=self.airframe.name, system_id=NODE_SYSTEM_ID + opts.instance,
+            instance=opts.instance, endpoints=tuple(endpoints), values=dict(self.params.values),
+            param_path=str(self.params.path) if self.params.path else None,
+            mission_path=str(self.mission_path) if self.mission_path else None,
+            design_path=str(design_path),
+            design_options_json=artefact.canonical(self.stack.design_options_of(self.design)),
+            estimator=self.observer_kind, scenario=opts.scenario,
+            signing_key=read_signing_key(opts.signing_key) if opts.signing_key else None,
+            tlog=_gcs_tlog(opts.tlog))
 
     def run(self) -> NodeResult:
         opts = self.options
         hil = parse_endpoint(opts.hil)
         previous = raise_stop_on_signals()
         tlog = TlogWriter(opts.tlog) if opts.tlog else None
-        gcs = None
         conn = None
         try:
-            if opts.gcs:
-                g = parse_endpoint(opts.gcs)
-                gcs = UdpEndpoint(g.host, g.port)
+            if self.params is not None:
+                from controller.gcs.bridge import GcsBridge
+                self.gcs_bridge = GcsBridge(self._link_config())
             conn = connect_with_retry(hil.host, hil.port, timeout_s=opts.connect_timeout_s)
             hb = pack_heartbeat(self.mav, self._mav_type, MAV_AUTOPILOT_GENERIC, ARMED_MODE, 0,
                                 MAV_STATE_ACTIVE)
             conn.send(hb)
             if tlog:
                 tlog.write(hb, _now_usec())
-            code, reason = self._loop(conn, gcs, tlog)
+            code, reason = self._loop(conn, tlog)
         except Stop as exc:
             code, reason = EXIT_OK, f"stopped by {exc}"
         except LinkTimeout as exc:
@@ -187,7 +310,7 @@ class FlightNode:
             self._send_disarmed(conn, tlog)
         finally:
             restore_signals(previous)
-            for closable in (conn, gcs, tlog):
+            for closable in (conn, tlog, self.gcs_bridge):
                 if closable is not None:
                     closable.close()
         if opts.record:
@@ -200,7 +323,8 @@ class FlightNode:
     def _write_record(self, code: int, reason: str) -> None:
         meta = {"exit_code": code, "reason": reason, "observer": self.observer_kind,
                 "shadow": self.shadow.kind if self.shadow else None, "scenario": self.options.scenario,
-                "samples": self.samples, "rejected_samples": self.controller.rejected_samples}
+                "samples": self.samples, "rejected_samples": self.controller.rejected_samples,
+                "scenario_left_s": self.scenario_left_s}
         try:
             record.write_record(self.options.record, self.stack.node_record_columns,
                                 self.rows or [], meta)
@@ -217,17 +341,17 @@ class FlightNode:
         except (LinkTimeout, PeerClosed):
             pass
 
-    def _loop(self, conn, gcs: UdpEndpoint | None, tlog: TlogWriter | None) -> tuple[int, str]:
+    def _loop(self, conn, tlog: TlogWriter | None) -> tuple[int, str]:
         opts = self.options
         parser = self.parser
         timeout_s = opts.connect_timeout_s  # the first sample may take the plant's start-up
-        telemetry_every_s = 1.0 / opts.telemetry_rate_hz
-        next_telemetry = time.monotonic()
-        next_heartbeat = next_telemetry
-        next_status = next_telemetry if self._status and opts.status_interval_s else math.inf
+        bridge = self.gcs_bridge
+        next_gcs = time.monotonic()
+        next_status = next_gcs if self._status and opts.status_interval_s else math.inf
         respond = self._respond
         update = self.controller.update
         wait_messages = SpinWait(opts.spin_s)
+        from controller.gcs.bridge import POLL_S
         while True:
             msgs = wait_messages(conn, parser, timeout_s)
             timeout_s = opts.timeout_s
@@ -239,6 +363,9 @@ class FlightNode:
                     frame = respond(m)
                     conn.send(frame)
                     update(self._next_reference(m.time_usec))  # observer and next command, while the plant integrates
+                    if self._ready is not None:   # a new design, at this tick boundary
+                        self._switch_design()
+                        update = self.controller.update
                     if self._pending is not None:
                         self._record_pending()
                     if tlog:
@@ -248,24 +375,129 @@ class FlightNode:
                 elif mid == MSG_ID_HEARTBEAT and m.system_status == MAV_STATE_POWEROFF:
                     return EXIT_OK, f"the plant ended the run at t={self.sim_time_s:.3f} s"
             now = time.monotonic()
-            if gcs is not None and now >= next_telemetry:
-                next_telemetry = now + telemetry_every_s
-                frames = self._telemetry(now >= next_heartbeat)
-                if now >= next_heartbeat:
-                    next_heartbeat = now + 1.0
-                gcs.send(frames)
-                if tlog:
-                    for f in _split_frames(frames):
-                        tlog.write(f, _now_usec())
-                for m in gcs.poll(self.gcs_parser):  # logged; the node answers no ground-station request yet
-                    if tlog:
-                        tlog.write(m, _now_usec())
+            if bridge is not None and now >= next_gcs:
+                next_gcs = now + POLL_S
+                for message in bridge.exchange(self._snapshot(now)):
+                    self._from_link(message)
+                if not bridge.alive:
+                    self._link_ended()
+                    bridge = None
             if now >= next_status:
                 next_status = now + opts.status_interval_s
-                e = self.controller.estimate
-                self._status(json.dumps({"t_s": round(self.sim_time_s, 3),
-                                         "airspeed_est_mps": round(e.airspeed_mps, 2),
-                                         "mode": "armed", "samples": self.samples}))
+                self._status(json.dumps(self._status_fields()))
+
+    def _status_fields(self) -> dict:
+        e = self.controller.estimate
+        out = {"t_s": round(self.sim_time_s, 3), "airspeed_est_mps": round(e.airspeed_mps, 2),
+               "mode": self.mode, "armed": self.armed, "samples": self.samples}
+        if self.failsafe:
+            out["failsafe"] = self.failsafe
+        if self.profile is not None:
+            out["follow"] = self.profile.follow(e, self.controller.reference)
+        if self.scenario is not None:
+            out["scenario_s"] = self.scenario.duration_s
+            if self.scenario_left_s is not None:
+                out["scenario_left_s"] = self.scenario_left_s
+        return out
+
+    # --- the ground-station link (controller.gcs) ---------------------------------------------
+    def _snapshot(self, now: float) -> Any:
+        from controller.gcs.messages import Snapshot
+        g = self.gps
+        gps = None if g is None else (g.time_usec, g.fix_type, g.lat, g.lon, g.alt, g.eph, g.epv,
+                                      g.vel, g.vn, g.ve, g.vd, g.cog, g.satellites_visible)
+        ctl = self.controller
+        return Snapshot(now, self.sim_time_s, self.samples, ctl.engaged, ctl.estimate,
+                        ctl.reference, ctl.last_command, gps, self._directive_seq,
+                        self._design_seq, ctl.rejected_samples, self.gcs_bridge.dropped)
+
+    def _from_link(self, message: Any) -> None:
+        from controller.gcs.messages import Directive, LiveParams, SwitchDesign
+        if isinstance(message, Directive):
+            self._apply_directive(message)
+        elif isinstance(message, LiveParams):
+            self.profile.apply_live(self.design, self.controller, message.values)
+        elif isinstance(message, SwitchDesign):
+            if self._building:   # the link sends one at a time; a second is a bug there
+                log.warning("node: a design switch while another is being built: ignored")
+                return
+            self._building = True
+            # the thread shares the interpreter with the loop: hand the lock over often, so
+            # that the loop waits at most half a millisecond for it while the design is built
+            self._switch_interval = sys.getswitchinterval()
+            sys.setswitchinterval(0.0005)
+            threading.Thread(target=self._build, args=(message,), name="design-build", daemon=True).start()
+
+    def _apply_directive(self, d: Any) -> None:
+        """Fly what the link's commander says (at the next tick: respond reads it)."""
+        ctl = self.controller
+        was_law = self._override is None
+        self._directive_seq = d.seq
+        self.armed, self.failsafe = d.armed, d.failsafe
+        if self.mode != d.mode and self.mode == "AUTO.MISSION" and self._schedule is not None:
+            self._schedule = None            # the scenario is left for good
+            self._next_ref = None
+            self.scenario_left_s = self.sim_time_s
+        self.mode = d.mode
+        self._override = None if d.armed else "disarmed"
+        if d.armed and d.kind == "manual":
+            self._override = "manual"
+            self._sticks = d.sticks
+        if d.kind == "law" and d.reference is not None:
+            ctl.set_reference(d.reference)
+        if self._override is None and not was_law:
+            self.profile.engage(self.design, ctl)   # the law takes the controls back
+
+    def _link_ended(self) -> None:
+        """The link process is gone: no ground station can fly the aircraft any more, so a mode
+        a ground station drives gives way to the airframe's hold (as its link-loss failsafe);
+        disarmed stays disarmed, a scenario flies on."""
+        if self._schedule is not None or not self.armed:
+            return
+        ctl = self.controller
+        current = None if self._override == "manual" else ctl.reference
+        was_law = self._override is None
+        self._override = None
+        self.failsafe = "ground-station link ended"
+        ctl.set_reference(self.profile.hold_reference(self.design, ctl.estimate, current))
+        if not was_law:
+            self.profile.engage(self.design, ctl)
+        log.warning("node: the ground-station link ended: %s",
+                    self.profile.describe_reference(ctl.reference))
+
+    def _build(self, sw: Any) -> None:
+        """The design thread: read and build the new controller (not the loop's time)."""
+        try:
+            design = read_design(Path(sw.path), self.airframe, self.stack)
+            ctl = self.stack.controller(design, sw.estimator, self.options.law)
+            self._ready = (sw, design, ctl, None)
+        except Exception as exc:   # anything that stops the build refuses the switch
+            self._ready = (sw, None, None, f"{type(exc).__name__}: {exc}")
+
+    def _switch_design(self) -> None:
+        """The new controller takes over from the flying one at this tick boundary."""
+        from controller.gcs.messages import DesignRefused, DesignSwitched
+        sw, design, new, why = self._ready
+        self._ready = None
+        self._building = False
+        sys.setswitchinterval(self._switch_interval)
+        if why is not None:
+            self.gcs_bridge.send(DesignRefused(sw.seq, why))
+            return
+        old = self.controller
+        before = old.command_ahead
+        self.profile.transfer(old, new)
+        self.profile.apply_live(design, new, sw.values)
+        after = new.command_ahead
+        step = ()
+        if before is not None and after is not None:
+            step = tuple(a - b for a, b in zip(self.profile.actuators(after), self.profile.actuators(before)))
+        self.controller, self.design = new, design
+        self.observer_kind = sw.estimator
+        if self._schedule is not None:
+            self._schedule = self.stack.schedule(design, self.scenario)
+        self._design_seq = sw.seq
+        self.gcs_bridge.send(DesignSwitched(sw.seq, self.sim_time_s, step))
 
     def _next_reference(self, t_usec: int) -> Any:
         """The scenario's reference one IMU period after the sample at ``t_usec`` (None:
@@ -299,12 +531,21 @@ class FlightNode:
                 cmd = None
         else:  # no new IMU data in this frame: hold the last command
             cmd = ctl.last_command
+        if self._override is not None and cmd is not None:
+            # a ground station's mode: the sticks, or disarmed the failsafe actuators; the
+            # estimator is told what was applied
+            if self._override == "manual":
+                cmd = self.profile.manual_command(self.design, ctl.estimate, self._sticks,
+                                                  self.params.values)
+            else:
+                cmd = self.profile.failsafe_command(self.design, ctl.estimate)
+            ctl.applied(cmd)
         if recording:  # recorded once the command is on its way (off the lockstep path)
             self._pending = (m, est, engaged, cmd, used)
         self.samples += 1
         c = self._controls
-        if cmd is None:
-            mode = 0  # nothing computed yet: disarmed (the plant applies its failsafe)
+        if cmd is None or self._override == "disarmed":
+            mode = 0  # nothing computed yet, or disarmed: the failsafe actuators
             self._to_wire(self._failsafe, c)
         else:
             mode = ARMED_MODE
@@ -323,50 +564,19 @@ class FlightNode:
         self.rows.append(self.stack.node_record_row(m, self.controller.reference, est, shadow_est,
                                                     cmd, engaged, used))
 
-    def _telemetry(self, heartbeat: bool) -> bytes:
-        """HEARTBEAT (1 Hz), ATTITUDE, GLOBAL_POSITION_INT, VFR_HUD for the ground station."""
-        mav = self.mav
-        e = self.controller.estimate
-        boot_ms = int(self.sim_time_s * 1000) & 0xFFFFFFFF
-        out = b""
-        if heartbeat:
-            out += pack_heartbeat(mav, self._mav_type, MAV_AUTOPILOT_GENERIC, ARMED_MODE, 0,
-                                  MAV_STATE_ACTIVE)
-        g = self.gps
-        heading_deg = 0.0
-        if g is not None and g.vel > 100:  # course is meaningless below 1 m/s
-            heading_deg = g.cog * 0.01
-        yaw = math.radians(heading_deg)
-        yaw = yaw - 2 * math.pi if yaw > math.pi else yaw
-        out += pack_message(mav, mav.attitude_encode(boot_ms, e.phi_rad, e.theta_rad, yaw,
-                                                     e.p_radps, e.q_radps, e.r_radps))
-        if g is not None:
-            alt_mm = g.alt
-            home_mm = int(HOME_ALT_M * 1000)
-            out += pack_message(mav, mav.global_position_int_encode(
-                boot_ms, g.lat, g.lon, alt_mm, alt_mm - home_mm, g.vn, g.ve, g.vd,
-                int(heading_deg * 100) % 36000))
-            groundspeed, alt_m, climb = g.vel * 0.01, alt_mm * 1e-3, -g.vd * 0.01
-        else:
-            groundspeed, alt_m, climb = 0.0, 0.0, 0.0
-        c = self._controls
-        throttle = int(round(100.0 * sum(c[i] for i in self._throttle_indices)
-                             / max(len(self._throttle_indices), 1)))
-        out += pack_message(mav, mav.vfr_hud_encode(e.airspeed_mps, groundspeed, int(heading_deg) % 360,
-                                                    min(max(throttle, 0), 100), alt_m, climb))
-        return out
-
 
 def _now_usec() -> int:
     return int(time.time() * 1e6)
 
 
-def _split_frames(data: bytes) -> list[bytes]:
-    """Frames of a concatenation we packed ourselves (MAVLink 2, unsigned)."""
-    out = []
-    i = 0
-    while i < len(data):
-        n = 12 + data[i + 1]
-        out.append(data[i:i + n])
-        i += n
-    return out
+def _default_gcs(instance: int) -> tuple[str, ...]:
+    from controller.gcs.bridge import default_endpoints
+    return default_endpoints(instance)
+
+
+def _gcs_tlog(tlog: str | None) -> str | None:
+    """The ground-station link's own .tlog beside the node's: NAME.tlog -> NAME-gcs.tlog."""
+    if tlog is None:
+        return None
+    p = Path(tlog)
+    return str(p.with_name(p.stem + "-gcs" + (p.suffix or ".tlog")))

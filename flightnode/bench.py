@@ -12,7 +12,11 @@ Speed of the loop:
 * ``inprocess_realtime_factor``: the same world and controller in one process loop;
 * ``harness_realtime_factor``: ``flightnode fly --in-process`` on the airframe's first scenario,
   which also logs the truth of every tick and runs the shadow estimator;
-* ``peak_rss_mb``: peak resident memory of each process.
+* ``peak_rss_mb``: peak resident memory of each process;
+* ``gcs``: the lockstep loop again, its node without a ground-station link, with one and two
+  pymavlink ground stations connected (each sending its HEARTBEAT, taking the default
+  telemetry streams), and with those two while one of them floods the link with 10,000
+  requests a second (``none``, ``clients``, ``flood``: medians of ``repeat`` runs in turns).
 
 Speed of the start, in seconds, each the median of ``repeat`` runs beside the floor of a bare
 ``python -c pass`` measured in the same run (``startup``): ``help`` (``flightnode --help``),
@@ -53,8 +57,60 @@ def _result(text: str, who: str) -> dict:
     raise RuntimeError(f"{who} printed no RESULT line:\n{text}")
 
 
-def lockstep(airframe: str, duration_s: float, timeout_s: float = 120.0) -> dict:
+class _GroundStation:
+    """A ground station in a thread of the bench: HEARTBEAT every 0.2 s (so it is heard at
+    once), everything the vehicle sends read and dropped; with ``flood``, 10,000
+    REQUEST_MESSAGE a second on top."""
+
+    def __init__(self, port: int, system: int, flood: bool) -> None:
+        import threading
+        self.port, self.system, self.flood = port, system, flood
+        self.received = 0
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self) -> None:
+        from pymavlink.dialects.v20 import common as mavlink2
+        mav = mavlink2.MAVLink(None, srcSystem=self.system, srcComponent=190)
+        heartbeat = mav.heartbeat_encode(6, 8, 0, 0, 4).pack(mav)
+        request = mav.command_long_encode(1, 1, 512, 0, 148, 0, 0, 0, 0, 0, 0).pack(mav)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            sock.setblocking(False)
+            next_hb = next_flood = time.monotonic()
+            while not self.stop.is_set():
+                now = time.monotonic()
+                if now >= next_hb:
+                    next_hb = now + 0.2
+                    sock.sendto(heartbeat, ("127.0.0.1", self.port))
+                if self.flood and now >= next_flood:
+                    next_flood = now + 0.01
+                    for _ in range(100):   # 100 every 10 ms: 10,000 a second
+                        sock.sendto(request, ("127.0.0.1", self.port))
+                try:
+                    while True:
+                        self.received += len(sock.recv(65536))
+                except (BlockingIOError, ConnectionRefusedError):
+                    pass
+                time.sleep(0.002)
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join(timeout=5)
+
+
+def lockstep(airframe: str, duration_s: float, timeout_s: float = 120.0, gcs: str = "none") -> dict:
+    """One two-process lockstep run; ``gcs``: none (no ground-station link), clients (two
+    ground stations connected) or flood (one of them flooding)."""
     cli = CLI
+    stations = []
+    gcs_args = ["--gcs", "none"]
+    if gcs != "none":
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.bind(("127.0.0.1", 0))
+            port = s.getsockname()[1]
+        gcs_args = ["--gcs", f"udpin:127.0.0.1:{port}", "--state-dir", "none"]
+        stations = [_GroundStation(port, 255, False), _GroundStation(port, 254, gcs == "flood")]
     plant = subprocess.Popen(cli + ["plant", "--airframe", airframe, "--hil", "tcp:127.0.0.1:0",
                                     "--duration", str(duration_s), "--json"],
                              cwd=ROOT, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -64,7 +120,7 @@ def lockstep(airframe: str, duration_s: float, timeout_s: float = 120.0) -> dict
         if not m:
             raise RuntimeError(f"plant did not start: {line}{plant.stderr.read()}")
         node = subprocess.Popen(cli + ["node", "--airframe", airframe, "--hil",
-                                       f"tcp:127.0.0.1:{m.group(1)}", "--gcs", "none", "--json"],
+                                       f"tcp:127.0.0.1:{m.group(1)}", *gcs_args, "--json"],
                                 cwd=ROOT, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                 text=True)
         node_out, node_err = node.communicate(timeout=timeout_s)
@@ -74,11 +130,14 @@ def lockstep(airframe: str, duration_s: float, timeout_s: float = 120.0) -> dict
             if p.poll() is None:
                 p.kill()
                 p.wait()
+        for station in stations:
+            station.close()
     pr, nr = _result(plant_out, "plant"), _result(node_out, "node")
     if pr["exit_code"] or nr["exit_code"]:
         raise RuntimeError(f"lockstep run failed: {pr['reason']} / {nr['reason']}\n{plant_err}{node_err}")
+    # what the ground stations heard (a short run may end before they are heard at all)
     return {"realtime_factor": pr["realtime_factor"], "plant_rss_mb": pr["peak_rss_mb"],
-            "node_rss_mb": nr["peak_rss_mb"]}
+            "node_rss_mb": nr["peak_rss_mb"], "gcs_bytes_received": sum(st.received for st in stations)}
 
 
 # ------------------------------------------------------------------------------- the floor
@@ -360,6 +419,16 @@ def run(airframe: str, duration_s: float, repeat: int = 5, progress=lambda text:
         ip.append(inprocess(airframe, duration_s))
         progress(f"in-process {k + 1}/{repeat}: {ip[-1]['inprocess_realtime_factor']:.1f}x")
     hs = harness(airframe, duration_s)
+    gcs_runs: dict[str, list[float]] = {"none": [], "clients": [], "flood": []}
+    heard: dict[str, list[int]] = {kind: [] for kind in gcs_runs}
+    order = list(gcs_runs)
+    for k in range(max(1, repeat)):
+        for kind in order[k % 3:] + order[:k % 3]:   # in turns, which first
+            run = lockstep(airframe, duration_s, gcs=kind)
+            gcs_runs[kind].append(run["realtime_factor"])
+            heard[kind].append(run["gcs_bytes_received"])
+        progress(f"ground stations {k + 1}/{repeat}: " + ", ".join(
+            f"{kind} {v[-1]:.1f}x" for kind, v in gcs_runs.items()))
     st = startup(airframe, repeat, progress)
     return {
         "airframe": airframe,
@@ -384,6 +453,8 @@ def run(airframe: str, duration_s: float, repeat: int = 5, progress=lambda text:
                         **{f"floor_{k}": max(p[1]["floor_rss_mb"][k] for p in pairs)
                            for k in pairs[0][1]["floor_rss_mb"]}},
         "startup": st,
+        "gcs": {**{f"{kind}_realtime_factor": statistics.median_low(v) for kind, v in gcs_runs.items()},
+                "runs": gcs_runs, "bytes_received": heard},
     }
 
 
@@ -432,6 +503,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  flightnode fly --in-process (truth logged, shadow observer): "
           f"{r['harness_realtime_factor']:.1f}x real time")
     print("peak RSS: " + ", ".join(f"{k} {v:.0f} MB" for k, v in rss.items()))
+    g = r["gcs"]
+    print(f"lockstep with the ground-station link (median of {args.repeat}): none "
+          f"{g['none_realtime_factor']:.1f}x, two ground stations {g['clients_realtime_factor']:.1f}x, "
+          f"two with one flooding 10,000 requests/s {g['flood_realtime_factor']:.1f}x")
     st = r["startup"]
     floor_s = st["python_floor_s"]
     print(f"start-up (median of {args.repeat}; python -c pass takes {floor_s:.3f} s here): "

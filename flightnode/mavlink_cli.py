@@ -10,6 +10,7 @@ import argparse
 import json
 import math
 import sys
+from pathlib import Path
 from typing import Any
 
 from aircraft.scenario import TURBULENCE_LEVELS
@@ -42,6 +43,59 @@ def _endpoint(scheme: str):
     return parse
 
 
+def _gcs_endpoint(text: str) -> str:
+    if text == "none":
+        return text
+    from controller.gcs.link import parse_gcs_endpoint
+    try:
+        parse_gcs_endpoint(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def _instance(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"instance {text!r} is not a number") from None
+    if not 0 <= n <= 200:
+        raise argparse.ArgumentTypeError(f"instance {n}: 0..200 (system id 1 + N)")
+    return n
+
+
+def _add_gcs(p: argparse.ArgumentParser) -> None:
+    """The ground-station link's options (node and sitl)."""
+    p.add_argument("--gcs", type=_gcs_endpoint, action="append", default=None, metavar="ENDPOINT",
+                   help="ground-station endpoint, repeatable: udp:HOST:PORT sends to a ground station "
+                        "listening there, udpin:HOST:PORT listens for clients; 'none' disables the link "
+                        "(default: PX4 SITL's, udp:127.0.0.1:14550 for QGroundControl and "
+                        "udp:127.0.0.1:14540+N for an offboard API)")
+    p.add_argument("--gcs-bind", default="127.0.0.1", metavar="HOST",
+                   help="local address of the udp: endpoints (default 127.0.0.1)")
+    p.add_argument("--instance", type=_instance, default=0, metavar="N",
+                   help="PX4 multi-instance SITL: HIL port 4560+N, system id 1+N, GCS ports moved (default 0)")
+    p.add_argument("--signing-key", default=None, metavar="FILE",
+                   help="MAVLink 2 signing: a file with 64 hex digits or a passphrase (MAVProxy's "
+                        "'signing setup PASSPHRASE'); commands, PARAM_SET and mission writes from "
+                        "unsigned or wrongly signed senders are refused")
+    p.add_argument("--state-dir", default=None, metavar="DIR",
+                   help="where the parameters and the mission persist ('none': not kept; default "
+                        "$FLIGHTNODE_STATE, else $XDG_STATE_HOME/flightnode, else ~/.local/state/flightnode)")
+
+
+def _gcs_of(args: argparse.Namespace) -> tuple[str, ...] | None:
+    """The endpoints of --gcs (None: the instance's defaults; (): none)."""
+    if args.gcs is None:
+        return None
+    return () if "none" in args.gcs else tuple(args.gcs)
+
+
+def _hil_of(args: argparse.Namespace) -> str:
+    """--hil as given, else PX4's port for the instance (4560 + N)."""
+    return args.hil if args.hil is not None else f"tcp:127.0.0.1:{4560 + args.instance}"
+
+
 def _turbulence(text: str) -> str:
     if text not in TURBULENCE_LEVELS:
         raise argparse.ArgumentTypeError(f"turbulence {text!r}: one of {', '.join(TURBULENCE_LEVELS)}")
@@ -67,8 +121,9 @@ def _scenario_of(airframe_name: str, scenario: str | None) -> Any:
 
 def _add_common(p: argparse.ArgumentParser, airspeed_default: float | None = 15.0) -> None:
     add_airframe(p, airspeed_default)
-    p.add_argument("--hil", type=_endpoint("tcp"), default="tcp:127.0.0.1:4560",
-                   help="HIL link endpoint (default tcp:127.0.0.1:4560; port 0 = any free port)")
+    p.add_argument("--hil", type=_endpoint("tcp"), default=None,
+                   help="HIL link endpoint (default tcp:127.0.0.1:4560, + --instance for a node; "
+                        "port 0 = any free port)")
     p.add_argument("--timeout", type=positive_float, default=3.0, metavar="S",
                    help="wall-clock seconds to wait for each message of the peer (default 3)")
     p.add_argument("--connect-timeout", type=positive_float, default=60.0, metavar="S",
@@ -120,7 +175,7 @@ def _say(text: str, stream=sys.stdout) -> None:
 def cmd_plant(args: argparse.Namespace) -> int:
     from sitl.plant_process import PlantOptions, PlantProcess
     try:
-        opts = PlantOptions(world=_world_options(args), hil=args.hil, speed=args.speed,
+        opts = PlantOptions(world=_world_options(args), hil=args.hil or "tcp:127.0.0.1:4560", speed=args.speed,
                             duration_s=args.duration, timeout_s=args.timeout,
                             connect_timeout_s=args.connect_timeout, record=args.record,
                             status_interval_s=args.status, **_spin(args),
@@ -157,16 +212,18 @@ def cmd_node(args: argparse.Namespace) -> int:
     try:
         opts = NodeOptions(airframe=args.airframe, airspeed_mps=args.airspeed, method=args.method,
                            observer=args.observer, law=args.law, design=args.design,
-                           scenario=args.scenario, hil=args.hil,
-                           gcs=None if args.gcs == "none" else args.gcs, timeout_s=args.timeout,
-                           connect_timeout_s=args.connect_timeout, tlog=args.log,
-                           status_interval_s=args.status, **_spin(args),
+                           scenario=args.scenario, hil=_hil_of(args), gcs=_gcs_of(args),
+                           gcs_bind=args.gcs_bind, instance=args.instance,
+                           signing_key=args.signing_key, state_dir=args.state_dir,
+                           timeout_s=args.timeout, connect_timeout_s=args.connect_timeout,
+                           tlog=args.log, status_interval_s=args.status, **_spin(args),
                            record=args.record)
     except ValueError as exc:
         _say(f"flightnode node: error: {exc}", sys.stderr)
         return EXIT_USAGE
     node = FlightNode(opts, status=lambda s: _say("STATUS " + s), say=lambda s: _say(f"node: {s}"))
-    _say(f"node: ready; connecting to {opts.hil}" + (f", telemetry to {opts.gcs}" if opts.gcs else ""))
+    _say(f"node: ready; connecting to {opts.hil}" + (
+        f"; ground-station link {', '.join(opts.gcs)} (system {1 + opts.instance})" if opts.gcs else ""))
     from common.frozen import start_up_frozen
     with start_up_frozen():
         result = node.run()
@@ -180,17 +237,70 @@ def cmd_node(args: argparse.Namespace) -> int:
 
 def cmd_sitl(args: argparse.Namespace) -> int:
     from sitl.session import SessionOptions, check, run_session
-    _scenario_of(args.airframe, args.scenario)   # the airframe and its scenario, before any child
-    opts = SessionOptions(airframe=args.airframe, airspeed_mps=args.airspeed, hil=args.hil,
-                          gcs=args.gcs, scenario=args.scenario, duration_s=args.duration,
-                          speed=None if args.lockstep else args.speed, wind=args.wind,
-                          turbulence=args.turbulence, seed=args.seed, tlog=args.log,
-                          record=args.record, timeout_s=args.timeout)
+    scenario = _scenario_of(args.airframe, args.scenario)   # the airframe and its scenario, before any child
+    duration = args.duration
+    if scenario is not None and duration is None:
+        duration = scenario.duration_s   # a scenario flies to its end, then is judged
+    cut = scenario is not None and duration < scenario.duration_s - 1e-9
+    if cut:
+        _say(f"sitl: --duration {duration:g} s cuts the scenario {scenario.name} ({scenario.duration_s:g} s) "
+             "short: its claims will not be judged")
+    import tempfile
+    with tempfile.TemporaryDirectory(prefix="flightnode-sitl-") as tmp:
+        judged = scenario is not None and not cut
+        plant_record = args.record or (str(Path(tmp) / "plant.npz") if judged else None)
+        node_record = str(Path(tmp) / "node.npz") if judged else None
+        opts = SessionOptions(airframe=args.airframe, airspeed_mps=args.airspeed, hil=_hil_of(args),
+                              gcs=_gcs_of(args), gcs_bind=args.gcs_bind, instance=args.instance,
+                              signing_key=args.signing_key, state_dir=args.state_dir,
+                              node_record=node_record, scenario=args.scenario, duration_s=duration,
+                              speed=None if args.lockstep else args.speed, wind=args.wind,
+                              turbulence=args.turbulence, seed=args.seed, tlog=args.log,
+                              record=plant_record, timeout_s=args.timeout)
+        try:
+            check(opts)
+        except ValueError as exc:
+            raise InputError(str(exc)) from None
+        code = run_session(opts)
+        if code != 0 or not judged:
+            return code
+        return _judge(args, scenario, plant_record, node_record)
+
+
+def _judge(args: argparse.Namespace, scenario: Any, plant_record: str, node_record: str) -> int:
+    """The scenario's claims on the session's flight, printed as ``fly`` prints them (exit 1
+    when one failed), or why they are not judged (the flight was cut short)."""
+    from aircraft.registry import find_airframe
+    from common.record import read_record
+    from controller.design_store import obtain_design
+    from flightnode.mavlink_fly import FlyError, merge_records
+    airframe = find_airframe(args.airframe)
+    stack = airframe.load_stack()
     try:
-        check(opts)
-    except ValueError as exc:
-        raise InputError(str(exc)) from None
-    return run_session(opts)
+        truth, _ = read_record(plant_record)
+        _, node_meta = read_record(node_record)
+    except (OSError, ValueError, KeyError) as exc:
+        _say(f"sitl: the scenario's claims cannot be judged: no record of the flight ({exc})")
+        return 0
+    flown_s = float(truth["time_s"][-1]) if len(truth["time_s"]) else 0.0
+    if flown_s < scenario.duration_s - 0.05:
+        _say(f"sitl: the scenario {scenario.name} was cut short at t = {flown_s:.2f} s (of "
+             f"{scenario.duration_s:g} s): its claims are not judged")
+        return 0
+    design = obtain_design(airframe, stack, stack.design_options(airspeed_mps=args.airspeed),
+                           compute_here=True)
+    try:
+        log = merge_records(plant_record, node_record, airframe, design, scenario)
+    except FlyError as exc:
+        _say(f"sitl: the scenario's claims cannot be judged: {exc}")
+        return 0
+    report = stack.evaluate(log, design)
+    _say(stack.summary(report))
+    left = node_meta.get("scenario_left_s")
+    if left is not None:
+        _say(f"sitl: the ground station took the controls from the scenario at t = {left:.2f} s: "
+             "the claims judge a flight the scenario did not fly alone")
+    return 0 if report.get("passed") else 1
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -215,18 +325,22 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--method", default=None, help="design method (default: the airframe's)")
     p.add_argument("--observer", default=None, help="the estimator that flies (default: the airframe's)")
     p.add_argument("--law", default=None, help="the control law (default: the airframe's)")
-    p.add_argument("--gcs", default="udp:127.0.0.1:14550",
-                   help="ground-station endpoint (default udp:127.0.0.1:14550; 'none' to disable)")
-    p.add_argument("--log", default=None, metavar="FILE.tlog", help="record every MAVLink message both ways")
+    _add_gcs(p)
+    p.add_argument("--log", default=None, metavar="FILE.tlog",
+                   help="record every MAVLink message of the HIL link both ways (the ground-station "
+                        "link's in FILE-gcs.tlog)")
     p.add_argument("--record", default=None, metavar="FILE.npz",
                    help="IMU samples received and estimates (flying and shadow estimator) per tick")
     p.set_defaults(func=cmd_node)
 
     p = sub.add_parser("sitl", help="plant + flight node, a ground station can connect")
-    add_airframe(p)
-    p.add_argument("--hil", type=_endpoint("tcp"), default="tcp:127.0.0.1:4560")
-    p.add_argument("--gcs", type=_endpoint("udp"), default="udp:127.0.0.1:14550")
-    p.add_argument("--scenario", default=None)
+    add_airframe(p, None)
+    p.add_argument("--hil", type=_endpoint("tcp"), default=None,
+                   help="HIL link endpoint (default tcp:127.0.0.1:4560 + --instance)")
+    _add_gcs(p)
+    p.add_argument("--scenario", default=None,
+                   help="fly this scenario (AUTO.MISSION), for its duration unless --duration; its "
+                        "claims are judged at the end")
     p.add_argument("--duration", type=positive_float, default=None, metavar="S", help="simulated seconds")
     p.add_argument("--speed", type=positive_float, default=1.0, metavar="FACTOR",
                    help="free-running speed factor (default 1 = real time)")

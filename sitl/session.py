@@ -40,9 +40,15 @@ LISTEN_RE = re.compile(r"listening on (tcp:\S+)")
 @dataclass(frozen=True)
 class SessionOptions:
     airframe: str = "wing"
-    airspeed_mps: float = 15.0
+    airspeed_mps: float | None = None        # None: the plant's 15 m/s, the node's parameters
     hil: str = "tcp:127.0.0.1:4560"
-    gcs: str = "udp:127.0.0.1:14550"
+    # the node's ground-station endpoints (None: PX4 SITL's for the instance; (): none)
+    gcs: tuple[str, ...] | None = None
+    gcs_bind: str = "127.0.0.1"
+    instance: int = 0
+    signing_key: str | None = None
+    state_dir: str | None = None
+    node_record: str | None = None           # the node's per-tick record (a scenario's claims)
     scenario: str | None = None
     duration_s: float | None = None          # simulated
     speed: float | None = 1.0                # None: lockstep as fast as possible
@@ -61,8 +67,10 @@ def check(o: SessionOptions) -> None:
     """What can be checked before any child starts, as one InputError: the addresses resolve
     and the HIL port is free (an address in use would let the node meet another plant)."""
     hil = parse_endpoint(o.hil, any_port=True)
-    for endpoint in (hil, parse_endpoint(o.gcs)):
-        resolve(endpoint)
+    resolve(hil)
+    for text in o.gcs or ():
+        scheme, _, rest = text.partition(":")
+        resolve(parse_endpoint(f"udp:{rest}"))
     if hil.port == 0:
         return
     family, kind, _, _, address = socket.getaddrinfo(hil.host, hil.port, type=socket.SOCK_STREAM)[0]
@@ -139,7 +147,7 @@ class Child:
 
 def _plant_argv(o: SessionOptions) -> list[str]:
     argv = [sys.executable, "-m", "flightnode.cli", "plant", "--airframe", o.airframe,
-            "--airspeed", str(o.airspeed_mps), "--hil", o.hil, "--timeout", str(o.timeout_s),
+            "--airspeed", str(o.airspeed_mps or 15.0), "--hil", o.hil, "--timeout", str(o.timeout_s),
             "--seed", str(o.seed), "--status", str(o.status_interval_s)]
     argv += ["--lockstep"] if o.speed is None else ["--speed", str(o.speed)]
     for flag, value in (("--duration", o.duration_s), ("--scenario", o.scenario),
@@ -153,22 +161,35 @@ def _plant_argv(o: SessionOptions) -> list[str]:
 
 def _node_argv(o: SessionOptions, hil: str) -> list[str]:
     argv = [sys.executable, "-m", "flightnode.cli", "node", "--airframe", o.airframe,
-            "--airspeed", str(o.airspeed_mps), "--hil", hil, "--gcs", o.gcs,
+            "--hil", hil, "--instance", str(o.instance), "--gcs-bind", o.gcs_bind,
             "--timeout", str(o.timeout_s), "--status", str(o.status_interval_s)]
+    if o.gcs is not None:
+        for endpoint in o.gcs or ("none",):
+            argv += ["--gcs", endpoint]
     if o.speed is not None:
         argv += ["--spin", "0"]  # free-running: the plant paces, no need to burn a core
-    for flag, value in (("--scenario", o.scenario), ("--log", o.tlog)):
+    for flag, value in (("--airspeed", o.airspeed_mps), ("--scenario", o.scenario),
+                        ("--log", o.tlog), ("--signing-key", o.signing_key),
+                        ("--state-dir", o.state_dir), ("--record", o.node_record)):
         if value is not None:
             argv += [flag, str(value)]
     return argv
 
 
 def _status_line(plant: dict, node: dict) -> str:
+    """What a pilot follows: the time, the mode and whether armed (and a failsafe), each output
+    the law flies, estimated and (referenced), as the airframe's ground-station profile says
+    them, then the truth of airspeed and height, the lag and the plant's rejections."""
     def f(d: dict, key: str, fmt: str) -> str:
         return format(d[key], fmt) if key in d else "-"
-    return (f"t {f(plant, 't_s', '7.2f')} s | airspeed true {f(plant, 'airspeed_mps', '5.2f')} "
-            f"est {f(node, 'airspeed_est_mps', '5.2f')} m/s | alt {f(plant, 'altitude_m', '6.1f')} m | "
-            f"{node.get('mode', '-')} | lag {f(plant, 'lag_s', '.2f')} s | rejected {plant.get('rejected', 0)}")
+    mode = node.get("mode", "-")
+    armed = "armed" if node.get("armed", True) else "DISARMED"
+    failsafe = f" FAILSAFE ({node['failsafe']})" if node.get("failsafe") else ""
+    follow = f" | {node['follow']}" if node.get("follow") else (
+        f" | airspeed est {f(node, 'airspeed_est_mps', '5.2f')} m/s")
+    return (f"t {f(plant, 't_s', '7.2f')} s | {mode} {armed}{failsafe}{follow} | true airspeed "
+            f"{f(plant, 'airspeed_mps', '5.2f')} m/s alt {f(plant, 'altitude_m', '6.1f')} m | "
+            f"lag {f(plant, 'lag_s', '.2f')} s | rejected {plant.get('rejected', 0)}")
 
 
 def _settle(plant: Child, node: Child, grace_s: float) -> int:
@@ -199,9 +220,11 @@ def run_session(o: SessionOptions, out: TextIO = sys.stdout) -> int:
     plant = node = None
     code = 0
     try:
-        out.write(f"sitl: starting the plant and the flight node of the {o.airframe}; a ground "
-                  f"station connects on {o.gcs} (QGroundControl listens there by default); "
-                  "Ctrl-C stops\n")
+        where = ", ".join(o.gcs) if o.gcs else ("no ground-station link" if o.gcs == () else
+                                                 "udp:127.0.0.1:14550 (QGroundControl listens "
+                                                 f"there) and udp:127.0.0.1:{14540 + o.instance}")
+        out.write(f"sitl: starting the plant and the flight node of the {o.airframe} (system "
+                  f"{1 + o.instance}); ground stations: {where}; Ctrl-C stops\n")
         out.flush()
         plant = Child("plant", _plant_argv(o), out)
         if parse_endpoint(o.hil, any_port=True).port == 0:  # the node must be told the port

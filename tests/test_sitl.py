@@ -261,7 +261,7 @@ def _wait_flying(session: subprocess.Popen) -> None:
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline:
         line = session.stdout.readline()
-        if "airspeed true 1" in line:
+        if "true airspeed 1" in line:
             return
     raise AssertionError("session never showed a flying status line")
 
@@ -405,6 +405,8 @@ def test_bench_reports_every_figure_as_json():
     assert {"plant", "node", "inprocess"} <= set(r["peak_rss_mb"])
     # the start-up figures, each the median of its runs, beside the bare interpreter's
     startup = r["startup"]
+    for kind in ("none", "clients", "flood"):   # the lockstep loop with ground stations
+        assert r["gcs"][f"{kind}_realtime_factor"] > 0.0 and len(r["gcs"]["runs"][kind]) == 2
     for name in ("python_floor", "help", "usage_error", "node_ready", "sitl_first_tick"):
         assert len(startup["runs_s"][name]) == 2 and all(s > 0.0 for s in startup["runs_s"][name])
         assert startup[f"{name}_s"] == pytest.approx(statistics.median(startup["runs_s"][name]))

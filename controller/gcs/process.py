@@ -47,7 +47,12 @@ from link.tlog import TlogWriter
 log = logging.getLogger(__name__)
 
 LOOP_S = 0.005
-RETRY_WINDOW_S = 3.0          # an accepted command repeated within this is a retry: answered, not redone
+# A command the sender marks as a retry (COMMAND_LONG confirmation > 0, as QGC and the command
+# protocol do) of one accepted within this is answered as the first time, not done again. The
+# commands are idempotent (arming an armed vehicle, a mode it is in: accepted, nothing done), so
+# a retry that does not say so (MAVSDK keeps confirmation 0; COMMAND_INT has no such field)
+# changes nothing twice either.
+RETRY_WINDOW_S = 3.0
 PARAMS_PER_PASS = 20          # the parameter list streamed to a client, per loop pass
 DESIGN_TIMEOUT_S = 180.0
 MIN_INTERVAL_S = 0.005        # SET_MESSAGE_INTERVAL: at most 200 Hz
@@ -525,14 +530,13 @@ class Link:
         else:
             params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
         now = self._clock()
+        confirmation = getattr(msg, "confirmation", 0)
         key = (client.endpoint, client.address, sender, command,
                tuple("nan" if math.isnan(p) else p for p in params))
         repeat = self._recent.get(key)
-        if repeat is not None and now - repeat[0] < RETRY_WINDOW_S and command not in (
-                px4.CMD_REQUEST_MESSAGE, px4.CMD_SET_MESSAGE_INTERVAL, px4.CMD_GET_HOME_POSITION,
-                px4.CMD_REQUEST_AUTOPILOT_CAPABILITIES, px4.CMD_REQUEST_PROTOCOL_VERSION):
+        if repeat is not None and confirmation > 0 and now - repeat[0] < RETRY_WINDOW_S:
             self.counts["retries"] += 1
-            self._queue(client, repeat[1])   # a retry: the same answer, not done twice
+            self._queue(client, repeat[1])   # a retry: the first answer again, not done twice
             return
         result, text = self._execute(client, command, params)
         ack = self.telemetry.command_ack(command, result, *sender)
