@@ -161,6 +161,9 @@ class FlightNode:
         self.controller = stack.controller(design, observer, options.law)
         if self.params is not None:
             profile.apply_live(design, self.controller, self.params.values)
+            self._probe_gcs_ports()
+            from controller.gcs.bridge import read_signing_key
+            self._signing_key = read_signing_key(options.signing_key) if options.signing_key else None
         self.shadow = None
         self.rows: list[tuple] | None = None
         self._pending: tuple | None = None
@@ -249,16 +252,37 @@ class FlightNode:
         params.load_values(profile.design_values(design))
         return design, observer
 
-    def _link_config(self) -> Any:
-        from controller.gcs.bridge import default_bind_ports, read_signing_key
+    def _probe_gcs_ports(self) -> None:
+        """InputError, before anything flies, when a ground-station port cannot be bound (most
+        often another vehicle's: two sessions need --instance)."""
+        import socket
+        for listen, host, port, bind_host, bind_port in self._endpoints():
+            where = (host, port) if listen else (bind_host, bind_port)
+            try:
+                family, _, _, _, address = socket.getaddrinfo(*where, type=socket.SOCK_DGRAM)[0]
+                with socket.socket(family, socket.SOCK_DGRAM) as probe:
+                    probe.bind(address)
+            except OSError as exc:
+                hint = (" (another vehicle's? --instance N moves the ports, --gcs chooses them)"
+                        if getattr(exc, "errno", None) == 98 else "")
+                raise InputError(f"cannot bind the ground-station port {where[0]}:{where[1]}: "
+                                 f"{exc.strerror or exc}{hint}") from None
+
+    def _endpoints(self) -> list[tuple[bool, str, int, str, int]]:
+        from controller.gcs.bridge import default_bind_ports
         from controller.gcs.link import parse_gcs_endpoint
-        from controller.gcs.messages import LinkConfig
         opts = self.options
         binds = iter(default_bind_ports(opts.instance) if opts.gcs == _default_gcs(opts.instance) else ())
-        endpoints = []
+        out = []
         for text in opts.gcs:
             listen, host, port = parse_gcs_endpoint(text)
-            endpoints.append((listen, host, port, opts.gcs_bind, 0 if listen else next(binds, 0)))
+            out.append((listen, host, port, opts.gcs_bind, 0 if listen else next(binds, 0)))
+        return out
+
+    def _link_config(self) -> Any:
+        from controller.gcs.messages import LinkConfig
+        opts = self.options
+        endpoints = self._endpoints()
         design_path = Path(opts.design) if opts.design else None
         if design_path is None:
             from controller.design_store import cached_path
@@ -274,7 +298,7 @@ class FlightNode:
             design_path=str(design_path),
             design_options_json=artefact.canonical(self.stack.design_options_of(self.design)),
             estimator=self.observer_kind, scenario=opts.scenario,
-            signing_key=read_signing_key(opts.signing_key) if opts.signing_key else None,
+            signing_key=self._signing_key,
             tlog=_gcs_tlog(opts.tlog))
 
     def run(self) -> NodeResult:

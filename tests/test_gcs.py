@@ -557,3 +557,43 @@ def test_a_session_judges_its_scenario_and_says_when_it_is_cut_short(tmp_path: P
     assert out.returncode == 0, out.stdout + out.stderr
     assert "cuts the scenario level (20 s) short: its claims will not be judged" in out.stdout
     assert "PASSED" not in out.stdout
+
+
+def test_a_taken_port_or_a_bad_key_file_is_one_line_and_exit_2(tmp_path: Path):
+    import socket
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
+        taken.bind(("127.0.0.1", 0))
+        port = taken.getsockname()[1]
+        out = subprocess.run(CLI + ["node", "--gcs", f"udpin:127.0.0.1:{port}", "--state-dir", "none",
+                                    "--hil", f"tcp:127.0.0.1:{free_tcp_port()}", "--connect-timeout", "1"],
+                             cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and f"cannot bind the ground-station port 127.0.0.1:{port}" in out.stderr
+    assert "--instance N moves the ports" in out.stderr and "Traceback" not in out.stderr
+    (tmp_path / "empty").write_text("")
+    out = subprocess.run(CLI + ["node", "--signing-key", str(tmp_path / "empty"), "--gcs",
+                                f"udpin:127.0.0.1:{free_udp_port()}", "--state-dir", "none"],
+                         cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "is empty" in out.stderr.strip().splitlines()[-1]
+    out = subprocess.run(CLI + ["sitl", "--gcs", "tcp:127.0.0.1:14550"], cwd=ROOT, env=ENV,
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "expected udp:HOST:PORT" in out.stderr
+
+
+def test_neither_the_node_nor_its_link_loads_the_simulator(vehicle):
+    """The link process, like the node (tests/test_design_artefact.py), imports neither
+    JSBSim nor SciPy (nor so python-control, which needs it): its memory maps hold none of
+    their compiled libraries."""
+    pids = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                cmdline = (d / "cmdline").read_bytes().replace(b"\0", b" ")
+            except OSError:
+                continue
+            if b"controller.gcs.process" in cmdline:
+                pids.append(d)
+    assert pids, "no link process found"
+    for d in pids:
+        maps = (d / "maps").read_text()
+        for heavy in ("site-packages/jsbsim", "site-packages/scipy/", "site-packages/control/"):
+            assert heavy not in maps, heavy   # (numpy's own BLAS is named libscipy_openblas)

@@ -164,11 +164,15 @@ class Commander:
         return px4.MAV_STATE_ACTIVE if self.armed else px4.MAV_STATE_STANDBY
 
     # --- checks ------------------------------------------------------------------------------
+    def plant_alive(self) -> bool:
+        """The node reported within SNAPSHOT_MAX_AGE_S (it reports from its loop, which runs on
+        the plant's samples: a silent plant stops its reports)."""
+        return self.snapshot_s is not None and self._clock() - self.snapshot_s <= SNAPSHOT_MAX_AGE_S
+
     def prearm_failure(self) -> str | None:
         """The first pre-arm check that fails, or None."""
-        now = self._clock()
         s = self.snapshot
-        if s is None or self.snapshot_s is None or now - self.snapshot_s > SNAPSHOT_MAX_AGE_S:
+        if s is None or not self.plant_alive():
             return "plant link lost (no IMU sample answered for a second)"
         if not s.engaged:
             return "observer not converged (still in its acquisition)"

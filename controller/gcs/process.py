@@ -255,9 +255,9 @@ class Link:
     # --- incoming messages -------------------------------------------------------------------
     def _handle(self, client: Client, msg: Any) -> None:
         self.counts["received"] += 1
-        if self.tlog is not None:
-            self.tlog.write(msg, int(time.time() * 1e6))
         kind = msg.get_type()
+        if self.tlog is not None and kind != "SETUP_SIGNING":   # a key is never logged
+            self.tlog.write(msg, int(time.time() * 1e6))
         if kind == "BAD_DATA":
             self.counts["bad"] += 1
             return
@@ -269,7 +269,10 @@ class Link:
         if self.config.signing_key is not None and kind in WRITES and not msg.get_signed():
             self._refuse_unsigned(client, msg)
             return
-        if kind in ("COMMAND_LONG", "COMMAND_INT"):
+        if kind == "SETUP_SIGNING":
+            # a key must not come over the link it protects (devguide message_signing.md)
+            self._to(client, px4.SEVERITY_WARNING, "SETUP_SIGNING refused: the key is set with --signing-key")
+        elif kind in ("COMMAND_LONG", "COMMAND_INT"):
             self._command(client, msg)
         elif kind in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
             if self._for_us(msg):

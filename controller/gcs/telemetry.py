@@ -200,10 +200,8 @@ class Telemetry:
     def _sys_status(self, s: Snapshot | None, commander: Any, link_stats: dict) -> bytes:
         present = _SENSORS_PRESENT | (px4.SENSOR_RC_RECEIVER if commander.sticks_heard_s is not None else 0)
         enabled = present
-        alive = commander.prearm_failure() is None or (s is not None and commander.snapshot_s is not None
-                                                       and "plant link" not in (commander.prearm_failure() or ""))
         health = 0
-        if alive:
+        if commander.plant_alive():   # the sensors come from the plant: healthy while it answers
             health = present & ~(px4.SENSOR_PREARM_CHECK | px4.SENSOR_AHRS | px4.SENSOR_RC_RECEIVER)
             if s is not None and s.engaged:
                 health |= px4.SENSOR_AHRS
