@@ -360,6 +360,24 @@ def test_a_design_parameter_re_designs_and_switches_bumplessly(vehicle, state):
     assert abs(gcs.wait("ATTITUDE", 5.0).roll) < 0.2                    # and it flies on
 
 
+
+def test_parameters_and_mission_are_read_back_at_the_next_start(vehicle, state):
+    """After the tests above: another session on the same state directory starts with the
+    values they set (a live one and a design one: its design flies) and their mission."""
+    session = Session("--speed", "1", "--duration", "300", state=state)
+    gcs = Gcs(session.port)
+    try:
+        gcs.wait("HEARTBEAT", 60.0, lambda m: m.get_srcComponent() == 1)
+        params = gcs.params()
+        assert params["REF_RATE_PHI"].param_value == pytest.approx(0.2)
+        assert params["LQR_XMAX_U"].param_value == pytest.approx(2.5)
+        gcs.send(gcs.mav.mission_request_list_encode(1, 1, 0))
+        assert gcs.wait("MISSION_COUNT", 5.0).count == 3
+    finally:
+        gcs.close()
+        out = session.close()
+    assert "no cached design" not in out   # the design of LQR_XMAX_U 2.5 was cached by the re-design
+
 # ----------------------------------------------------------------------------- signing
 
 def test_signing_refuses_writes_from_unsigned_or_wrongly_signed_senders(tmp_path: Path):

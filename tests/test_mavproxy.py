@@ -103,11 +103,11 @@ def test_mavproxy_flies_the_vehicle(tmp_path: Path):
         console.run("mode", r"Available modes:.*STABILIZED")
         n = int(console.run("param fetch", r"Received (\d+) parameters", 30).group(1))
         assert n > 40
-        shown = console.run("param show LQR_XMAX_U", r"LQR_XMAX_U\s+(\S+)")
+        shown = console.run("param show LQR_XMAX_U", r"LQR_XMAX_U\s+([-+\d.eE]+)")
         assert float(shown.group(1)) == 3.0
         console.run("param set LQR_XMAX_U 2.5", r"AP: re-designing the law and the observer")
         console.expect(r"AP: design switched at t=.*actuator step", 120)
-        assert float(console.run("param show LQR_XMAX_U", r"LQR_XMAX_U\s+(\S+)").group(1)) == 2.5
+        assert float(console.run("param show LQR_XMAX_U", r"LQR_XMAX_U\s+([-+\d.eE]+)").group(1)) == 2.5
         console.run("disarm", r"Got COMMAND_ACK: COMPONENT_ARM_DISARM: TEMPORARILY_REJECTED")
         console.run("disarm force", r"DISARMED")
         console.run("arm throttle", r"Got COMMAND_ACK: COMPONENT_ARM_DISARM: ACCEPTED")
@@ -117,14 +117,15 @@ def test_mavproxy_flies_the_vehicle(tmp_path: Path):
         console.expect(r"STABILIZED")
         console.run("long DO_SET_MODE 1 4 4", r"Got COMMAND_ACK: DO_SET_MODE: DENIED")
         console.expect(r"flying a mission is the next step")
-        attitude = console.run("status ATTITUDE", r"ATTITUDE \{.*roll : (\S+),.*pitch : (\S+),")
+        attitude = console.run("status ATTITUDE", r"ATTITUDE \{.*roll : ([-\d.eE]+),.*pitch : ([-\d.eE]+),")
         assert abs(float(attitude.group(1))) < 0.6
         position = console.run("status GLOBAL_POSITION_INT", r"GLOBAL_POSITION_INT \{.*lat : (\d+),.*relative_alt : (-?\d+)")
         assert abs(int(position.group(1)) * 1e-7 - 43.445) < 0.05 and int(position.group(2)) > 20_000
         console.run(f"wp load {mission}", r"Sent all 3 waypoints", 30)
         console.expect(r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED")
         console.run("wp list", r"Requesting 3 waypoints", 30)
-        items = [console.expect(r"^16 3 (\S+) (\S+) (\S+) ", 30) for _ in range(3)]
+        # (a line may follow MAVProxy's prompt, printed without a newline)
+        items = [console.expect(r"(?:^|\s)16 3 ([-\d.]+) ([-\d.]+) ([-\d.]+) ", 30) for _ in range(3)]
         assert [round(float(m.group(1)), 6) for m in items] == [43.446, 43.447, 43.448]
         console.run("disarm force", r"Got COMMAND_ACK: COMPONENT_ARM_DISARM: ACCEPTED")
         console.expect(r"DISARMED")

@@ -97,6 +97,7 @@ class Commander:
         self.design_ok: str | None = None         # why the flying design is not valid
         self.snapshot: Snapshot | None = None
         self.snapshot_s: float | None = None
+        self._hold_reference: Any = None
         self._seq = 0
         self._last: Directive | None = None
 
@@ -136,8 +137,6 @@ class Commander:
             estimate = self.snapshot.estimate if self.snapshot is not None else None
             self._hold_reference = self.profile.hold_reference(self.design, estimate, current)
         return self._hold_reference
-
-    _hold_reference: Any = None
 
     # --- HEARTBEAT ---------------------------------------------------------------------------
     def base_mode(self) -> int:
