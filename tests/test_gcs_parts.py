@@ -238,7 +238,11 @@ def test_modes_px4_encoding_refusals_and_the_scenario(design):
     assert result == px4.RESULT_ACCEPTED and "cannot be resumed" in text
     result, text = c.set_mode(1, px4.MAIN_AUTO, px4.SUB_AUTO_MISSION)
     assert result == px4.RESULT_DENIED and "flying a mission is the next step" in text
-    assert c.set_mode(1, px4.MAIN_AUTO, px4.SUB_AUTO_LOITER)[0] == px4.RESULT_DENIED
+    # PX4's Hold, as the wing can (MAVSDK's Offboard.stop() asks for it): wings level
+    assert c.set_mode(1, px4.MAIN_AUTO, px4.SUB_AUTO_LOITER)[0] == px4.RESULT_ACCEPTED
+    hold = c.directive()
+    assert hold.kind == "law" and hold.reference.phi_rad == 0.0 and hold.reference.gamma_rad == 0.0
+    assert c.base_mode() & px4.MAV_MODE_FLAG_AUTO_ENABLED
     # the standard flags, without the custom mode (PX4 decodes them)
     c.on_sticks(CENTRED)
     assert c.set_mode(64, 0, 0)[0] == px4.RESULT_ACCEPTED and c.mode.name == "MANUAL"

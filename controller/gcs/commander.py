@@ -19,6 +19,8 @@ Rules (PX4's where they fit, PX4 ``src/modules/commander/Commander.cpp``):
   COM_RC_LOSS_T and OFFBOARD a setpoint within COM_OF_LOSS_T (TEMPORARILY_REJECTED). STABILIZED
   needs no sticks to start: a ground station without a joystick flies it with centred sticks
   (sticks silent when it is asked for are forgotten, not taken as lost).
+* The airframe's hold (its failsafe's flight) may also be asked for, as PX4's Hold
+  (AUTO.LOITER: MAVSDK's ``Offboard.stop()`` asks for it); it needs no input.
 * Failsafes, on wall-clock time (the ground station and its pilot live in real time; a
   timeout on simulated time would fire between two stick messages of a lockstep run faster
   than real time): sticks heard once then silent for COM_RC_LOSS_T in MANUAL or STABILIZED;
@@ -40,7 +42,8 @@ from controller.gcs import px4
 from controller.gcs.messages import Directive, Snapshot
 from controller.gcs.params import MODE, SYSTEM, ParamSpec
 from controller.gcs.profile import (
-    CENTRED, KIND_AUTO, KIND_MANUAL, KIND_OFFBOARD, KIND_STABILIZED, GcsProfile, ModeSpec, Sticks,
+    CENTRED, KIND_AUTO, KIND_HOLD, KIND_MANUAL, KIND_OFFBOARD, KIND_STABILIZED, GcsProfile,
+    ModeSpec, Sticks,
 )
 
 log = logging.getLogger(__name__)
@@ -123,6 +126,8 @@ class Commander:
             return "manual", None, self.sticks or CENTRED
         if kind == KIND_OFFBOARD:
             return "law", self.offboard_reference, None
+        if kind == KIND_HOLD:
+            return "law", self._hold(), None
         return "law", self.profile.stick_reference(self.design, self.sticks or CENTRED, self.values), None
 
     def _hold(self) -> Any:
@@ -146,7 +151,7 @@ class Commander:
             m |= px4.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
         if kind != KIND_MANUAL:
             m |= px4.MAV_MODE_FLAG_STABILIZE_ENABLED
-        if kind in (KIND_AUTO, KIND_OFFBOARD):
+        if kind in (KIND_AUTO, KIND_OFFBOARD, KIND_HOLD):
             m |= px4.MAV_MODE_FLAG_AUTO_ENABLED | px4.MAV_MODE_FLAG_GUIDED_ENABLED
         if self.armed:
             m |= px4.MAV_MODE_FLAG_SAFETY_ARMED
@@ -282,7 +287,7 @@ class Commander:
 
     def _failsafe_cause(self, now: float) -> str | None:
         kind = self.mode.kind
-        if kind == KIND_AUTO or not self.armed:
+        if kind in (KIND_AUTO, KIND_HOLD) or not self.armed:
             return None
         if kind in (KIND_MANUAL, KIND_STABILIZED) and self.sticks_heard_s is not None and \
                 not self._fresh(self.sticks_heard_s, "COM_RC_LOSS_T", now):

@@ -36,6 +36,7 @@ KIND_MANUAL = "manual"          # the sticks straight to the actuators
 KIND_STABILIZED = "stabilized"  # the sticks set the law's references
 KIND_OFFBOARD = "offboard"      # an offboard API's setpoints set the law's references
 KIND_AUTO = "auto"              # the vehicle's own references (a scenario)
+KIND_HOLD = "hold"              # the airframe's hold (its failsafe's flight), asked for
 
 
 class Sticks(NamedTuple):
@@ -161,7 +162,8 @@ class GcsProfile(ABC):
 
     @abstractmethod
     def hold_reference(self, design: Any, estimate: Any, current: Any) -> Any:
-        """The failsafe's reference (the wing: wings level, hold the airspeed)."""
+        """The failsafe's reference (the wing: wings level, hold the airspeed); ``current``: the
+        reference flown (None: none, e.g. from MANUAL), ``estimate`` None before any."""
 
     @abstractmethod
     def manual_command(self, design: Any, estimate: Any, sticks: Sticks,

@@ -5,8 +5,9 @@ Modes (PX4's names and encoding): MANUAL, the sticks straight to the elevons and
 voltage over the battery's); STABILIZED, the sticks set the law's references (throttle: the
 airspeed around the trim one, roll stick: the bank angle, pitch stick: the climb slope);
 OFFBOARD, the references from SET_ATTITUDE_TARGET (roll of the quaternion: the bank, its pitch:
-the climb slope, thrust: the airspeed as the throttle stick sets it); AUTO.MISSION while a
-scenario flies its own references. The failsafe (sticks, ground station or offboard setpoints
+the climb slope, thrust: the airspeed as the throttle stick sets it); AUTO.LOITER (PX4's Hold, as
+the wing can: the failsafe's flight, asked for); AUTO.MISSION while a scenario flies its own
+references. The failsafe (sticks, ground station or offboard setpoints
 lost) levels the wings and holds the airspeed it was asked for, in level flight.
 
 Parameters: the design's (``DesignOptions``: LQR weights, the pole rule's poles, the observer's
@@ -32,8 +33,8 @@ from controller.flight_controller import FlightController
 from controller.gcs import px4
 from controller.gcs.params import DESIGN, LIVE, MODE, ParamSpec
 from controller.gcs.profile import (
-    KIND_AUTO, KIND_MANUAL, KIND_OFFBOARD, KIND_STABILIZED, BatteryState, GcsProfile, ModeSpec,
-    Sticks, VehicleView,
+    KIND_AUTO, KIND_HOLD, KIND_MANUAL, KIND_OFFBOARD, KIND_STABILIZED, BatteryState, GcsProfile,
+    ModeSpec, Sticks, VehicleView,
 )
 from controller.wing.design import Design, DesignOptions
 from controller.wing.law import Command, Reference, ReferenceRates, UPhiGammaLaw
@@ -132,6 +133,9 @@ class WingGcsProfile(GcsProfile):
                  "the sticks set the airspeed, bank and climb-slope references"),
         ModeSpec("OFFBOARD", px4.MAIN_OFFBOARD, 0, KIND_OFFBOARD,
                  "SET_ATTITUDE_TARGET sets the references"),
+        ModeSpec("AUTO.LOITER", px4.MAIN_AUTO, px4.SUB_AUTO_LOITER, KIND_HOLD,
+                 "PX4's Hold as the wing can: wings level, the airspeed held, level flight (no "
+                 "loiter circle: the law has no position)"),
         ModeSpec("AUTO.MISSION", px4.MAIN_AUTO, px4.SUB_AUTO_MISSION, KIND_AUTO,
                  "a scenario flies its references", selectable=False,
                  refusal="flying a mission is the next step: a mission is stored, not flown yet"),
@@ -277,6 +281,8 @@ class WingGcsProfile(GcsProfile):
     def hold_reference(self, design: Design, estimate: StateEstimate, current: Any) -> Reference:
         if isinstance(current, Reference):
             u = current.u_mps
+        elif estimate is None:   # nothing flown yet: the trim airspeed
+            u = design.nominal.model.trim.u_mps
         else:   # from MANUAL: the airspeed flown, within the schedule
             speeds = design.airspeeds_mps
             u = min(max(estimate.u_mps, float(speeds[0])), float(speeds[-1]))
