@@ -35,18 +35,17 @@ import json
 import logging
 import math
 import resource
-import sys
-import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
 from aircraft.registry import find_airframe
-from common import artefact, record
+from common import record
 from common.errors import InputError
 from common.stop import Stop, raise_stop_on_signals, restore_signals
 from controller.design_store import obtain_design, read_design
+from controller.gcs.bridge import POLL_S
 from link.channels import encoder
 from link.codec import pack_hil_actuator_controls
 from link.contract import (
@@ -148,9 +147,10 @@ class FlightNode:
         if options.gcs and profile is None:
             log.warning("node: the %s has no ground-station profile: no ground-station link",
                         airframe.name)
-        self.params = None
         if profile is not None:
-            design, observer = self._design_with_parameters(options, say)
+            from controller.gcs.onboard import design_with_parameters
+            design, observer, params, mission_path = design_with_parameters(
+                airframe, stack, profile, options, lambda: self._design_of_options(options, say), say)
         else:
             design, observer = self._design_of_options(options, say), options.observer
         if observer is not None and observer not in stack.estimators:
@@ -159,11 +159,6 @@ class FlightNode:
         observer = observer or stack.estimators[0]
         self.observer_kind = observer
         self.controller = stack.controller(design, observer, options.law)
-        if self.params is not None:
-            profile.apply_live(design, self.controller, self.params.values)
-            self._probe_gcs_ports()
-            from controller.gcs.bridge import read_signing_key
-            self._signing_key = read_signing_key(options.signing_key) if options.signing_key else None
         self.shadow = None
         self.rows: list[tuple] | None = None
         self._pending: tuple | None = None
@@ -184,21 +179,21 @@ class FlightNode:
         self.sim_time_s = 0.0
         self.gps = None          # last HIL_GPS: navigation display only
         self._controls = [0.0] * N_CONTROLS
-        # what the ground station has the node fly (controller.gcs); without one, always armed
-        # on the scenario's references or the law's level-flight reference
+        # what the ground station has the node fly (controller.gcs.onboard sets them); without
+        # one, always armed on the scenario's references or the law's level-flight reference
+        self.system_id = NODE_SYSTEM_ID + options.instance   # to the ground station
         self.mode = "AUTO.MISSION" if self.scenario is not None else "STABILIZED"
         self.armed = True
         self.failsafe: str | None = None
-        self._override: str | None = None   # None: the law; "manual": the sticks; "disarmed"
-        self._sticks = None
-        self._directive_seq = 0
-        self._design_seq = 0
-        self._ready: tuple | None = None    # a new controller built by the design thread
-        self._building = False
+        self._override: Callable[[Any], Any] | None = None   # the command instead of the law's
+        self._disarmed = False                               # the failsafe actuators on the wire
         self.scenario_left_s: float | None = None
-        self.gcs_bridge = None
+        self.gcs = None
+        if profile is not None:
+            from controller.gcs.onboard import Onboard
+            self.gcs = Onboard(self, params, mission_path)
 
-    def _design_of_options(self, options: NodeOptions, say, values: dict | None = None) -> Any:
+    def _design_of_options(self, options: NodeOptions, say) -> Any:
         """The design of the command line's options (a file, or the cache, or a child)."""
         airframe, stack = self.airframe, self.stack
         if options.design is not None:
@@ -210,97 +205,6 @@ class FlightNode:
         return obtain_design(airframe, stack, stack.design_options(
             method=options.method, airspeed_mps=options.airspeed_mps), compute_here=False, say=say)
 
-    def _design_with_parameters(self, options: NodeOptions, say) -> tuple[Any, str | None]:
-        """The design and the estimator of the persisted parameters, the command line's
-        explicit choices (--design, --method, --airspeed, --observer) over them; a persisted
-        design that cannot be had or fails its check gives way to the command line's."""
-        from controller.gcs.commander import vehicle_parameters
-        airframe, stack, profile = self.airframe, self.stack, self.profile
-        path = None
-        if options.state_dir != "none":
-            from controller.gcs.bridge import state_dir
-            folder = Path(options.state_dir) if options.state_dir else state_dir()
-            path = folder / f"{airframe.name}-{options.instance}" / "parameters.json"
-        from controller.gcs.params import ParamTable
-        self.params = params = ParamTable(vehicle_parameters(profile), path)
-        self.mission_path = None if path is None else path.with_name("mission.json")
-        if options.observer is not None:
-            params.load_values(profile.estimator_value(options.observer))
-        observer = profile.estimator(params.values) or options.observer
-        base = stack.design_options(method=options.method, airspeed_mps=options.airspeed_mps)
-        if options.design is None:
-            values = dict(params.values)
-            given = {"DSGN_METHOD": options.method, "DSGN_AIRSPD": options.airspeed_mps}
-            try:
-                wanted = profile.design_options(base, values)
-                for name, choice in given.items():   # the command line's explicit choices win
-                    if choice is not None:
-                        wanted = dataclasses.replace(wanted, **{
-                            "method" if name == "DSGN_METHOD" else "airspeed_mps": choice})
-                if wanted != base:
-                    design = obtain_design(airframe, stack, wanted, compute_here=False, say=say)
-                    why = profile.check_design(design, observer)
-                    if why is None:
-                        params.load_values(profile.design_values(design))
-                        return design, observer
-                    log.warning("node: the persisted design parameters give a design that fails "
-                                "its check (%s): the command line's design flies", why)
-            except InputError as exc:
-                log.warning("node: the persisted design parameters give no design (%s): the "
-                            "command line's design flies", exc)
-        design = self._design_of_options(options, say)
-        params.load_values(profile.design_values(design))
-        return design, observer
-
-    def _probe_gcs_ports(self) -> None:
-        """InputError, before anything flies, when a ground-station port cannot be bound (most
-        often another vehicle's: two sessions need --instance)."""
-        import socket
-        for listen, host, port, bind_host, bind_port in self._endpoints():
-            where = (host, port) if listen else (bind_host, bind_port)
-            try:
-                family, _, _, _, address = socket.getaddrinfo(*where, type=socket.SOCK_DGRAM)[0]
-                with socket.socket(family, socket.SOCK_DGRAM) as probe:
-                    probe.bind(address)
-            except OSError as exc:
-                hint = (" (another vehicle's? --instance N moves the ports, --gcs chooses them)"
-                        if getattr(exc, "errno", None) == 98 else "")
-                raise InputError(f"cannot bind the ground-station port {where[0]}:{where[1]}: "
-                                 f"{exc.strerror or exc}{hint}") from None
-
-    def _endpoints(self) -> list[tuple[bool, str, int, str, int]]:
-        from controller.gcs.bridge import default_bind_ports
-        from controller.gcs.link import parse_gcs_endpoint
-        opts = self.options
-        binds = iter(default_bind_ports(opts.instance) if opts.gcs == _default_gcs(opts.instance) else ())
-        out = []
-        for text in opts.gcs:
-            listen, host, port = parse_gcs_endpoint(text)
-            out.append((listen, host, port, opts.gcs_bind, 0 if listen else next(binds, 0)))
-        return out
-
-    def _link_config(self) -> Any:
-        from controller.gcs.messages import LinkConfig
-        opts = self.options
-        endpoints = self._endpoints()
-        design_path = Path(opts.design) if opts.design else None
-        if design_path is None:
-            from controller.design_store import cached_path
-            design_path = cached_path(self.airframe, self.stack, self.stack.design_options_of(self.design))
-            if not design_path.is_file():
-                from controller.design_store import write_design
-                write_design(design_path, self.airframe, self.stack, self.design)
-        return LinkConfig(
-            airframe=self.airframe.name, system_id=NODE_SYSTEM_ID + opts.instance,
-            instance=opts.instance, endpoints=tuple(endpoints), values=dict(self.params.values),
-            param_path=str(self.params.path) if self.params.path else None,
-            mission_path=str(self.mission_path) if self.mission_path else None,
-            design_path=str(design_path),
-            design_options_json=artefact.canonical(self.stack.design_options_of(self.design)),
-            estimator=self.observer_kind, scenario=opts.scenario,
-            signing_key=self._signing_key,
-            tlog=_gcs_tlog(opts.tlog))
-
     def run(self) -> NodeResult:
         opts = self.options
         hil = parse_endpoint(opts.hil)
@@ -308,9 +212,8 @@ class FlightNode:
         tlog = TlogWriter(opts.tlog) if opts.tlog else None
         conn = None
         try:
-            if self.params is not None:
-                from controller.gcs.bridge import GcsBridge
-                self.gcs_bridge = GcsBridge(self._link_config())
+            if self.gcs is not None:
+                self.gcs.start()
             conn = connect_with_retry(hil.host, hil.port, timeout_s=opts.connect_timeout_s)
             hb = pack_heartbeat(self.mav, self._mav_type, MAV_AUTOPILOT_GENERIC, ARMED_MODE, 0,
                                 MAV_STATE_ACTIVE)
@@ -334,7 +237,7 @@ class FlightNode:
             self._send_disarmed(conn, tlog)
         finally:
             restore_signals(previous)
-            for closable in (conn, tlog, self.gcs_bridge):
+            for closable in (conn, tlog, self.gcs):
                 if closable is not None:
                     closable.close()
         if opts.record:
@@ -369,13 +272,12 @@ class FlightNode:
         opts = self.options
         parser = self.parser
         timeout_s = opts.connect_timeout_s  # the first sample may take the plant's start-up
-        bridge = self.gcs_bridge
+        gcs = self.gcs
         next_gcs = time.monotonic()
         next_status = next_gcs if self._status and opts.status_interval_s else math.inf
         respond = self._respond
         update = self.controller.update
         wait_messages = SpinWait(opts.spin_s)
-        from controller.gcs.bridge import POLL_S
         while True:
             msgs = wait_messages(conn, parser, timeout_s)
             timeout_s = opts.timeout_s
@@ -387,8 +289,8 @@ class FlightNode:
                     frame = respond(m)
                     conn.send(frame)
                     update(self._next_reference(m.time_usec))  # observer and next command, while the plant integrates
-                    if self._ready is not None:   # a new design, at this tick boundary
-                        self._switch_design()
+                    if gcs is not None and gcs.ready is not None:   # a new design, at this tick boundary
+                        gcs.switch()
                         update = self.controller.update
                     if self._pending is not None:
                         self._record_pending()
@@ -399,13 +301,9 @@ class FlightNode:
                 elif mid == MSG_ID_HEARTBEAT and m.system_status == MAV_STATE_POWEROFF:
                     return EXIT_OK, f"the plant ended the run at t={self.sim_time_s:.3f} s"
             now = time.monotonic()
-            if bridge is not None and now >= next_gcs:
+            if gcs is not None and now >= next_gcs:
                 next_gcs = now + POLL_S
-                for message in bridge.exchange(self._snapshot(now)):
-                    self._from_link(message)
-                if not bridge.alive:
-                    self._link_ended()
-                    bridge = None
+                gcs.poll(now)
             if now >= next_status:
                 next_status = now + opts.status_interval_s
                 self._status(json.dumps(self._status_fields()))
@@ -423,105 +321,6 @@ class FlightNode:
             if self.scenario_left_s is not None:
                 out["scenario_left_s"] = self.scenario_left_s
         return out
-
-    # --- the ground-station link (controller.gcs) ---------------------------------------------
-    def _snapshot(self, now: float) -> Any:
-        from controller.gcs.messages import Snapshot
-        g = self.gps
-        gps = None if g is None else (g.time_usec, g.fix_type, g.lat, g.lon, g.alt, g.eph, g.epv,
-                                      g.vel, g.vn, g.ve, g.vd, g.cog, g.satellites_visible)
-        ctl = self.controller
-        return Snapshot(now, self.sim_time_s, self.samples, ctl.engaged, ctl.estimate,
-                        ctl.reference, ctl.last_command, gps, self._directive_seq,
-                        self._design_seq, ctl.rejected_samples, self.gcs_bridge.dropped)
-
-    def _from_link(self, message: Any) -> None:
-        from controller.gcs.messages import Directive, LiveParams, SwitchDesign
-        if isinstance(message, Directive):
-            self._apply_directive(message)
-        elif isinstance(message, LiveParams):
-            self.profile.apply_live(self.design, self.controller, message.values)
-        elif isinstance(message, SwitchDesign):
-            if self._building:   # the link sends one at a time; a second is a bug there
-                log.warning("node: a design switch while another is being built: ignored")
-                return
-            self._building = True
-            # the thread shares the interpreter with the loop: hand the lock over often, so
-            # that the loop waits at most half a millisecond for it while the design is built
-            self._switch_interval = sys.getswitchinterval()
-            sys.setswitchinterval(0.0005)
-            threading.Thread(target=self._build, args=(message,), name="design-build", daemon=True).start()
-
-    def _apply_directive(self, d: Any) -> None:
-        """Fly what the link's commander says (at the next tick: respond reads it)."""
-        ctl = self.controller
-        was_law = self._override is None
-        self._directive_seq = d.seq
-        self.armed, self.failsafe = d.armed, d.failsafe
-        if self.mode != d.mode and self.mode == "AUTO.MISSION" and self._schedule is not None:
-            self._schedule = None            # the scenario is left for good
-            self._next_ref = None
-            self.scenario_left_s = self.sim_time_s
-        self.mode = d.mode
-        self._override = None if d.armed else "disarmed"
-        if d.armed and d.kind == "manual":
-            self._override = "manual"
-            self._sticks = d.sticks
-        if d.kind == "law" and d.reference is not None:
-            ctl.set_reference(d.reference)
-        if self._override is None and not was_law:
-            self.profile.engage(self.design, ctl)   # the law takes the controls back
-
-    def _link_ended(self) -> None:
-        """The link process is gone: no ground station can fly the aircraft any more, so a mode
-        a ground station drives gives way to the airframe's hold (as its link-loss failsafe);
-        disarmed stays disarmed, a scenario flies on."""
-        if self._schedule is not None or not self.armed:
-            return
-        ctl = self.controller
-        current = None if self._override == "manual" else ctl.reference
-        was_law = self._override is None
-        self._override = None
-        self.failsafe = "ground-station link ended"
-        ctl.set_reference(self.profile.hold_reference(self.design, ctl.estimate, current))
-        if not was_law:
-            self.profile.engage(self.design, ctl)
-        log.warning("node: the ground-station link ended: %s",
-                    self.profile.describe_reference(ctl.reference))
-
-    def _build(self, sw: Any) -> None:
-        """The design thread: read and build the new controller (not the loop's time)."""
-        try:
-            design = read_design(Path(sw.path), self.airframe, self.stack)
-            ctl = self.stack.controller(design, sw.estimator, self.options.law)
-            self._ready = (sw, design, ctl, None)
-        except Exception as exc:   # anything that stops the build refuses the switch
-            self._ready = (sw, None, None, f"{type(exc).__name__}: {exc}")
-
-    def _switch_design(self) -> None:
-        """The new controller takes over from the flying one at this tick boundary."""
-        from controller.gcs.messages import DesignRefused, DesignSwitched
-        sw, design, new, why = self._ready
-        self._ready = None
-        self._building = False
-        sys.setswitchinterval(self._switch_interval)
-        if why is not None:
-            self.gcs_bridge.send(DesignRefused(sw.seq, why))
-            return
-        old = self.controller
-        before = old.command_ahead
-        self.profile.transfer(old, new)
-        self.profile.apply_live(design, new, sw.values)
-        after = new.command_ahead
-        step = ()
-        if before is not None and after is not None:
-            step = tuple(a - b for a, b in zip(self.profile.actuators(after), self.profile.actuators(before)))
-        self.controller, self.design = new, design
-        self.observer_kind = sw.estimator
-        if self._schedule is not None:
-            self._schedule = self.stack.schedule(design, self.scenario)
-        self._design_seq = sw.seq
-        self.gcs_bridge.send(DesignSwitched(sw.seq, self.sim_time_s, step))
 
     def _next_reference(self, t_usec: int) -> Any:
         """The scenario's reference one IMU period after the sample at ``t_usec`` (None:
@@ -555,20 +354,17 @@ class FlightNode:
                 cmd = None
         else:  # no new IMU data in this frame: hold the last command
             cmd = ctl.last_command
-        if self._override is not None and cmd is not None:
+        override = self._override
+        if override is not None and cmd is not None:
             # a ground station's mode: the sticks, or disarmed the failsafe actuators; the
             # estimator is told what was applied
-            if self._override == "manual":
-                cmd = self.profile.manual_command(self.design, ctl.estimate, self._sticks,
-                                                  self.params.values)
-            else:
-                cmd = self.profile.failsafe_command(self.design, ctl.estimate)
+            cmd = override(ctl)
             ctl.applied(cmd)
         if recording:  # recorded once the command is on its way (off the lockstep path)
             self._pending = (m, est, engaged, cmd, used)
         self.samples += 1
         c = self._controls
-        if cmd is None or self._override == "disarmed":
+        if cmd is None or self._disarmed:
             mode = 0  # nothing computed yet, or disarmed: the failsafe actuators
             self._to_wire(self._failsafe, c)
         else:
@@ -591,16 +387,3 @@ class FlightNode:
 
 def _now_usec() -> int:
     return int(time.time() * 1e6)
-
-
-def _default_gcs(instance: int) -> tuple[str, ...]:
-    from controller.gcs.bridge import default_endpoints
-    return default_endpoints(instance)
-
-
-def _gcs_tlog(tlog: str | None) -> str | None:
-    """The ground-station link's own .tlog beside the node's: NAME.tlog -> NAME-gcs.tlog."""
-    if tlog is None:
-        return None
-    p = Path(tlog)
-    return str(p.with_name(p.stem + "-gcs" + (p.suffix or ".tlog")))

@@ -16,7 +16,8 @@ Speed of the loop:
 * ``gcs``: the lockstep loop again, its node without a ground-station link, with one and two
   pymavlink ground stations connected (each sending its HEARTBEAT, taking the default
   telemetry streams), and with those two while one of them floods the link with 10,000
-  requests a second (``none``, ``clients``, ``flood``: medians of ``repeat`` runs in turns).
+  requests a second (``none``, ``clients``, ``flood``: medians of ``repeat`` runs in turns, each
+  at least ``GCS_DURATION_S`` simulated, with the bytes the ground stations received).
 
 Speed of the start, in seconds, each the median of ``repeat`` runs beside the floor of a bare
 ``python -c pass`` measured in the same run (``startup``): ``help`` (``flightnode --help``),
@@ -44,6 +45,7 @@ ENV = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTH
 IMU_RATE_HZ = 250.0
 SPIN_S = 0.002  # the floor's spin before a blocking wait, as defined (SITL: DEFAULT_SPIN_S + back-off)
 CLI = [sys.executable, "-m", "flightnode.cli"]
+GCS_DURATION_S = 120.0   # simulated seconds of the runs with ground stations (at least)
 
 
 def _rss_mb() -> float:
@@ -424,7 +426,9 @@ def run(airframe: str, duration_s: float, repeat: int = 5, progress=lambda text:
     order = list(gcs_runs)
     for k in range(max(1, repeat)):
         for kind in order[k % 3:] + order[:k % 3]:   # in turns, which first
-            run = lockstep(airframe, duration_s, gcs=kind)
+            # long enough that the link process (up within about half a second of the
+            # node's start) serves its clients for most of the run
+            run = lockstep(airframe, max(duration_s, GCS_DURATION_S), gcs=kind)
             gcs_runs[kind].append(run["realtime_factor"])
             heard[kind].append(run["gcs_bytes_received"])
         progress(f"ground stations {k + 1}/{repeat}: " + ", ".join(

@@ -105,9 +105,10 @@ def test_mavproxy_flies_the_vehicle(tmp_path: Path):
         assert n > 40
         shown = console.run("param show LQR_XMAX_U", r"LQR_XMAX_U\s+([-+\d.eE]+)")
         assert float(shown.group(1)) == 3.0
-        console.run("param set LQR_XMAX_U 2.5", r"AP: re-designing the law and the observer")
+        # (a value no other test sets: its design is not in the session's cache yet)
+        console.run("param set LQR_XMAX_U 2.7", r"AP: re-designing the law and the observer")
         console.expect(r"AP: design switched at t=.*actuator step", 120)
-        assert float(console.run("param show LQR_XMAX_U", r"LQR_XMAX_U\s+([-+\d.eE]+)").group(1)) == 2.5
+        assert float(console.run("param show LQR_XMAX_U", r"LQR_XMAX_U\s+([-+\d.eE]+)").group(1)) == pytest.approx(2.7)
         console.run("disarm", r"Got COMMAND_ACK: COMPONENT_ARM_DISARM: TEMPORARILY_REJECTED")
         console.run("disarm force", r"DISARMED")
         console.run("arm throttle", r"Got COMMAND_ACK: COMPONENT_ARM_DISARM: ACCEPTED")

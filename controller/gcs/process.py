@@ -20,6 +20,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from collections import deque
 from collections.abc import Callable
@@ -88,6 +89,7 @@ class _Redesign:
     started_s: float = 0.0
     seq: int | None = None
     new_design: Any = None
+    stderr: Any = None              # the child's stderr (a temporary file)
 
 
 class Link:
@@ -430,10 +432,12 @@ class Link:
             return
         self.say(px4.SEVERITY_INFO, "re-designing the law and the observer ("
                  + ", ".join(f"{n} {self.params.value(n):g}" for n in r.changed) + ") in a child process")
+        # its stderr to a file, read at its end: a pipe nobody reads would stall a talkative child
+        r.stderr = tempfile.TemporaryFile(mode="w+")
         try:
-            r.proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                                      text=True)
+            r.proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=r.stderr, text=True)
         except OSError as exc:
+            r.stderr.close()
             self._revert(r, f"the design process did not start: {exc}")
 
     def _redesign_tick(self) -> None:
@@ -447,8 +451,9 @@ class Link:
                 r.proc.wait()
                 self._revert(r, f"the design took longer than {DESIGN_TIMEOUT_S:g} s")
             return
-        stderr = r.proc.stderr.read() if r.proc.stderr else ""
-        r.proc.stderr and r.proc.stderr.close()
+        r.stderr.seek(0)
+        stderr = r.stderr.read()
+        r.stderr.close()
         r.proc = None
         if code != 0:
             self._revert(r, child_failure(stderr, code))
