@@ -158,13 +158,15 @@ class Gcs:
 
 
 class Session:
-    """A ``flightnode sitl`` with its own ports and state; stopped on close (SIGINT, bounded)."""
+    """A ``flightnode sitl`` with its own ports and state; stopped on close (SIGINT, bounded).
+    It listens for ground stations on ``port`` (``udpin:``), or with ``send_to`` sends to one
+    that listens there (``udp:``, as to QGroundControl)."""
 
     def __init__(self, *args: str, port: int | None = None, state: Path | None = None,
-                 env: dict | None = None) -> None:
+                 env: dict | None = None, send_to: bool = False) -> None:
         self.port = port or free_udp_port()
         argv = CLI + ["sitl", "--hil", f"tcp:127.0.0.1:{free_tcp_port()}",
-                      "--gcs", f"udpin:127.0.0.1:{self.port}", *args]
+                      "--gcs", f"{'udp' if send_to else 'udpin'}:127.0.0.1:{self.port}", *args]
         if state is not None:
             argv += ["--state-dir", str(state)]
         self.proc = subprocess.Popen(argv, cwd=ROOT, env={**ENV, **(env or {})},

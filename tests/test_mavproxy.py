@@ -24,7 +24,7 @@ from pathlib import Path
 
 import pytest
 
-from gcs_client import CLI, ENV, ROOT, free_tcp_port, free_udp_port
+from gcs_client import ENV, ROOT, Session
 
 MAVPROXY = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent)) or shutil.which("mavproxy.py")
 
@@ -85,13 +85,8 @@ class Console:
                     reason="MAVProxy is not installed: pip install --no-deps mavproxy==1.8.75 pyserial")
 def test_mavproxy_flies_the_vehicle(tmp_path: Path):
     assert MAVPROXY is not None, "MAVProxy must be installed in CI (the README's test set-up)"
-    port = free_udp_port()
-    session = subprocess.Popen(CLI + ["sitl", "--scenario", "steps", "--speed", "1",
-                                      "--hil", f"tcp:127.0.0.1:{free_tcp_port()}",
-                                      "--gcs", f"udp:127.0.0.1:{port}",
-                                      "--state-dir", str(tmp_path / "state")],
-                               cwd=ROOT, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                               text=True, start_new_session=True)
+    session = Session("--scenario", "steps", "--speed", "1", state=tmp_path / "state", send_to=True)
+    port = session.port
     mission = tmp_path / "mission.txt"
     mission.write_text("QGC WPL 110\n" + "".join(
         f"{i}\t0\t3\t16\t0\t0\t0\t0\t{43.446 + 0.001 * i:.6f}\t1.268000\t120.0\t1\n" for i in range(3)))
@@ -133,7 +128,6 @@ def test_mavproxy_flies_the_vehicle(tmp_path: Path):
     finally:
         text = console.close()
         (tmp_path / "mavproxy.txt").write_text(text)
-        session.send_signal(2)
-        out, _ = session.communicate(timeout=30)
+        out = session.close(30)
     assert "the scenario steps was cut short" in out, out
     print(text)

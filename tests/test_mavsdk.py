@@ -7,12 +7,11 @@ byte-wise integers), reads the telemetry, flies OFFBOARD by attitude setpoints, 
 from __future__ import annotations
 
 import asyncio
-import subprocess
 from pathlib import Path
 
 import pytest
 
-from gcs_client import CLI, ENV, ROOT, free_tcp_port, free_udp_port
+from gcs_client import Session
 
 mavsdk = pytest.importorskip("mavsdk", reason="MAVSDK is installed by the test extra")
 
@@ -76,18 +75,11 @@ async def _fly(port: int) -> dict:
 
 
 def test_mavsdk_finds_tunes_and_flies_the_vehicle(tmp_path: Path):
-    port = free_udp_port()
-    session = subprocess.Popen(CLI + ["sitl", "--speed", "1", "--duration", "300",
-                                      "--hil", f"tcp:127.0.0.1:{free_tcp_port()}",
-                                      "--gcs", f"udp:127.0.0.1:{port}",
-                                      "--state-dir", str(tmp_path / "state")],
-                               cwd=ROOT, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                               text=True, start_new_session=True)
+    session = Session("--speed", "1", "--duration", "300", state=tmp_path / "state", send_to=True)
     try:
-        out = asyncio.run(asyncio.wait_for(_fly(port), 180))
+        out = asyncio.run(asyncio.wait_for(_fly(session.port), 180))
     finally:
-        session.send_signal(2)
-        session.communicate(timeout=30)
+        session.close(30)
     print(out)
     assert out["system_id"] == 1 and out["autopilot"].endswith("PX4") and "FIXED_WING" in out["vehicle"]
     assert out["dl_loss"] == 10 and out["rate_phi"] == pytest.approx(0.15) and out["params"] > 40
