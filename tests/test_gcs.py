@@ -538,7 +538,8 @@ def test_the_ground_station_link_does_not_change_a_flight(tmp_path: Path):
     records = []
     for name, args in (("none", ("--gcs", "none")),
                        ("gcs", ("--gcs", f"udpin:127.0.0.1:{(port := free_udp_port())}",
-                                "--state-dir", str(tmp_path / "state")))):
+                                "--state-dir", str(tmp_path / "state"),
+                                "--log", str(tmp_path / "node.tlog")))):
         run = _plant_and_node(tmp_path, name, *args)
         if name == "gcs":
             gcs = Gcs(port)
@@ -558,6 +559,13 @@ def test_the_ground_station_link_does_not_change_a_flight(tmp_path: Path):
     assert set(a) == set(b)
     for column in a:
         assert (a[column] == b[column]).all(), column
+    # the link's traffic, both ways, in its own tlog beside the node's
+    from pymavlink import mavutil
+    log = mavutil.mavlink_connection(str(tmp_path / "node-gcs.tlog"))
+    kinds = set()
+    while (m := log.recv_match()) is not None:
+        kinds.add((m.get_srcSystem(), m.get_type()))
+    assert (1, "HEARTBEAT") in kinds and (1, "PARAM_VALUE") in kinds and (255, "PARAM_REQUEST_LIST") in kinds
 
 
 # ---------------------------------------------------------- a scenario in a session
