@@ -150,6 +150,6 @@ class FlightStack(ABC):
     # --- the ground station ---------------------------------------------------------------------
     def gcs_profile(self) -> Any:
         """The airframe's side of the ground-station link (a ``controller.gcs.profile.GcsProfile``:
-        its modes, parameters, sticks and failsafe), or None: then the node's link shows its
-        telemetry and a scenario's mode only (docs/gcs.md)."""
+        its modes, parameters, sticks and failsafe; docs/gcs.md), or None: then its node has no
+        ground-station link (it says so) and flies its command line's options."""
         return None
