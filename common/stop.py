@@ -24,3 +24,10 @@ def raise_stop_on_signals() -> dict:
 def restore_signals(previous: dict) -> None:
     for s, handler in previous.items():
         signal.signal(s, handler)
+
+
+def ignore_stop_signals() -> None:
+    """The run is ending: a second SIGTERM/Ctrl-C must not cut short what it still has to do
+    (closing its links, writing its record); :func:`restore_signals` undoes it."""
+    for s in _SIGNALS:
+        signal.signal(s, signal.SIG_IGN)

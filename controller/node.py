@@ -43,7 +43,7 @@ from typing import Any, Callable
 from aircraft.registry import find_airframe
 from common import record
 from common.errors import InputError
-from common.stop import Stop, raise_stop_on_signals, restore_signals
+from common.stop import Stop, ignore_stop_signals, raise_stop_on_signals, restore_signals
 from controller.design_store import obtain_design, read_design
 from controller.gcs.bridge import POLL_S
 from link.channels import encoder
@@ -236,12 +236,17 @@ class FlightNode:
             code, reason = EXIT_FAILED, f"controller failed at t={self.sim_time_s:.3f} s: {exc}"
             self._send_disarmed(conn, tlog)
         finally:
-            restore_signals(previous)
-            for closable in (conn, tlog, self.gcs):
-                if closable is not None:
-                    closable.close()
-        if opts.record:
-            self._write_record(code, reason)
+            # the run is ending: a SIGTERM now (a session stopping its children) must not kill
+            # the node while it closes its links and writes its record
+            ignore_stop_signals()
+            try:
+                for closable in (conn, tlog, self.gcs):
+                    if closable is not None:
+                        closable.close()
+                if opts.record:
+                    self._write_record(code, reason)
+            finally:
+                restore_signals(previous)
         log.info("node: %s", reason)
         return NodeResult(code, reason, self.samples, self.sim_time_s, self.controller.rejected_samples,
                           dataclasses.asdict(self.parser.stats),
@@ -288,7 +293,14 @@ class FlightNode:
                 if mid == MSG_ID_HIL_SENSOR:
                     frame = respond(m)
                     conn.send(frame)
-                    update(self._next_reference(m.time_usec))  # observer and next command, while the plant integrates
+                    try:
+                        update(self._next_reference(m.time_usec))  # observer and next command, while the plant integrates
+                    except FloatingPointError:
+                        # the estimate left the airframe's envelope: fatal while the law flies;
+                        # disarmed or on the sticks a ground station may let the estimator start over
+                        if gcs is None or not gcs.restart_estimator():
+                            raise
+                        update = self.controller.update
                     if gcs is not None and gcs.ready is not None:   # a new design, at this tick boundary
                         gcs.switch()
                         update = self.controller.update

@@ -250,10 +250,16 @@ def run_session(o: SessionOptions, out: TextIO = sys.stdout) -> int:
     except KeyboardInterrupt:
         code = 0
     finally:
-        # plant first: it sends the node its end-of-run HEARTBEAT
-        for child in (plant, node):
-            if child is not None:
-                child.stop(o.stop_grace_s)
+        # plant first: it sends the node its end-of-run HEARTBEAT, and the node, told, ends on
+        # its own (its links closed, its record written) unless it overstays the grace
+        if plant is not None:
+            plant.stop(o.stop_grace_s)
+        if node is not None:
+            try:
+                node.proc.wait(timeout=o.stop_grace_s)
+            except subprocess.TimeoutExpired:
+                pass
+            node.stop(o.stop_grace_s)
         signal.signal(signal.SIGTERM, previous)
     out.write(f"sitl: {'ended' if code == 0 else f'ended with a fault (exit {code})'}\n")
     return code

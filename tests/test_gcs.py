@@ -623,3 +623,24 @@ def test_neither_the_node_nor_its_link_loads_the_simulator(vehicle):
         maps = (d / "maps").read_text()
         for heavy in ("site-packages/jsbsim", "site-packages/scipy/", "site-packages/control/"):
             assert heavy not in maps, heavy   # (numpy's own BLAS is named libscipy_openblas)
+
+
+def test_disarmed_in_the_air_the_node_outlives_the_fall(tmp_path: Path):
+    """Disarmed in flight (forced), the wing falls on its failsafe actuators and leaves the
+    observer's envelope; the node does not die of it: the estimator starts over, the link
+    goes on, and arming waits for the estimate to converge again."""
+    session = Session("--speed", "1", "--duration", "300", state=tmp_path / "state")
+    gcs = Gcs(session.port)
+    try:
+        gcs.wait("HEARTBEAT", 60.0, lambda m: m.get_srcComponent() == 1)
+        _wait_engaged(gcs)
+        assert gcs.command(px4.CMD_COMPONENT_ARM_DISARM, 0, 21196).result == px4.RESULT_ACCEPTED
+        end = time.monotonic() + 9.0
+        while time.monotonic() < end:          # the fall: the vehicle keeps talking
+            gcs.wait("HEARTBEAT", 3.0, lambda m: not m.base_mode & 128)
+        ack = gcs.command(px4.CMD_COMPONENT_ARM_DISARM, 1)
+        assert ack.result in (px4.RESULT_ACCEPTED, px4.RESULT_TEMPORARILY_REJECTED)
+    finally:
+        gcs.close()
+        out = session.close()
+    assert "the estimator starts over" in out and "sitl: ended\n" in out and "Traceback" not in out

@@ -116,14 +116,19 @@ class GcsBridge:
         if self.alive and not messages.send(self.sock, message):
             self.dropped += 1
 
-    def close(self, timeout_s: float = 3.0) -> None:
-        """Close the socket (the link process then ends), wait for it, kill it if it does not."""
+    def close(self, timeout_s: float = 1.0) -> None:
+        """Close the socket (the link process then ends within its loop's pass), wait for it;
+        then SIGTERM, then SIGKILL, each after ``timeout_s``."""
         try:
             self.sock.close()
         finally:
-            try:
-                self.proc.wait(timeout=timeout_s)
-            except subprocess.TimeoutExpired:
-                log.warning("node: the ground-station link process did not end: killed")
-                self.proc.kill()
-                self.proc.wait(timeout=timeout_s)
+            for stop in (None, self.proc.terminate, self.proc.kill):
+                if stop is not None:
+                    log.warning("node: the ground-station link process did not end: %s",
+                                "terminated" if stop == self.proc.terminate else "killed")
+                    stop()
+                try:
+                    self.proc.wait(timeout=timeout_s)
+                    return
+                except subprocess.TimeoutExpired:
+                    continue

@@ -232,6 +232,22 @@ class Onboard:
         log.warning("node: the ground-station link ended: %s",
                     self.profile.describe_reference(ctl.reference))
 
+    def restart_estimator(self) -> bool:
+        """The estimator diverged (the aircraft left its envelope): disarmed or on the sticks,
+        where the law does not fly, start it over (a fresh controller of the same design, in its
+        warm-up: arming waits for it to converge again) and say True; else False (fatal)."""
+        node = self.node
+        if node._override is None:
+            return False
+        old = node.controller
+        node.controller = new = node.stack.controller(node.design, node.observer_kind, node.options.law)
+        new.set_reference(old.reference)
+        new.last_command = old.last_command
+        self.profile.apply_live(node.design, new, self.params.values)
+        log.warning("node: the estimate diverged at t=%.3f s while %s: the estimator starts over",
+                    node.sim_time_s, "disarmed" if node._disarmed else "on the sticks")
+        return True
+
     # --- a new design ------------------------------------------------------------------------
     def _start_build(self, sw: SwitchDesign) -> None:
         if self._building:   # the link sends one at a time; a second is a fault there
