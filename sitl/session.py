@@ -255,10 +255,11 @@ def run_session(o: SessionOptions, out: TextIO = sys.stdout) -> int:
         if plant is not None:
             plant.stop(o.stop_grace_s)
         if node is not None:
-            try:
-                node.proc.wait(timeout=o.stop_grace_s)
-            except subprocess.TimeoutExpired:
-                pass
+            if plant is not None and plant.proc.returncode == 0:   # it said goodbye
+                try:
+                    node.proc.wait(timeout=o.stop_grace_s)
+                except subprocess.TimeoutExpired:
+                    pass
             node.stop(o.stop_grace_s)
         signal.signal(signal.SIGTERM, previous)
     out.write(f"sitl: {'ended' if code == 0 else f'ended with a fault (exit {code})'}\n")

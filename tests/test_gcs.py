@@ -218,12 +218,12 @@ def test_disarm_needs_force_arm_runs_its_checks_and_a_retry_is_not_done_twice(ve
         assert gcs.command(px4.CMD_COMPONENT_ARM_DISARM, 0, 21196, confirmation=confirmation).result == px4.RESULT_ACCEPTED
     gcs.wait("HEARTBEAT", 3.0, lambda m: not m.base_mode & 128)
     assert gcs.wait("VFR_HUD", 3.0, lambda m: m.throttle == 0).throttle == 0     # the failsafe: 0 V
-    gcs.collect(1.0)
-    assert len([t for t in gcs.texts() if "Disarmed by external command" in t]) == before + 1
+    # armed again at once: disarmed, the wing dives on its neutral elevons
     gcs.send(gcs.mav.command_int_encode(1, 1, 0, px4.CMD_COMPONENT_ARM_DISARM, 0, 0, 1, 0, 0, 0, 0, 0, 0.0))
     assert gcs.wait("COMMAND_ACK", 5.0, lambda m: m.command == px4.CMD_COMPONENT_ARM_DISARM).result == px4.RESULT_ACCEPTED
     gcs.wait("HEARTBEAT", 3.0, lambda m: m.base_mode & 128)
     gcs.wait_text("Armed by external command")
+    assert len([t for t in gcs.texts() if "Disarmed by external command" in t]) == before + 1
 
 
 # ---------------------------------------------------------------------------------- modes

@@ -105,9 +105,14 @@ def test_mavproxy_flies_the_vehicle(tmp_path: Path):
         console.expect(r"AP: design switched at t=.*actuator step", 120)
         assert float(console.run("param show LQR_XMAX_U", r"LQR_XMAX_U\s+([-+\d.eE]+)").group(1)) == pytest.approx(2.7)
         console.run("disarm", r"Got COMMAND_ACK: COMPONENT_ARM_DISARM: TEMPORARILY_REJECTED")
-        console.run("disarm force", r"DISARMED")
-        console.run("arm throttle", r"Got COMMAND_ACK: COMPONENT_ARM_DISARM: ACCEPTED")
-        console.expect(r"ARMED")
+        console.expect(r"AP: Disarming denied: in the air")
+        # disarmed, the wing dives on its neutral elevons: armed again at once (both lines typed
+        # together, so that a loaded machine's delay between them is not a fall)
+        console.run("disarm force\narm throttle", r"AP: Disarmed by external command")
+        console.expect(r"AP: Armed by external command")
+        accepted = "Got COMMAND_ACK: COMPONENT_ARM_DISARM: ACCEPTED"
+        while sum(accepted in line for line in console.lines) < 2:   # both, printed before or after
+            console.expect(accepted)
         console.run("long DO_SET_MODE 1 4 4", r"Got COMMAND_ACK: DO_SET_MODE: ACCEPTED")  # the scenario's own
         console.run("long DO_SET_MODE 1 7 0", r"Got COMMAND_ACK: DO_SET_MODE: ACCEPTED")
         console.expect(r"STABILIZED")
