@@ -15,7 +15,7 @@ from typing import Any
 
 from aircraft.scenario import TURBULENCE_LEVELS
 from common.errors import InputError
-from flightnode.args import add_airframe, positive_float, positive_int
+from flightnode.args import add_airframe, add_position, position_of, positive_float, positive_int
 from link.contract import EXIT_USAGE
 
 
@@ -119,8 +119,9 @@ def _scenario_of(airframe_name: str, scenario: str | None) -> Any:
     return scenarios[scenario]
 
 
-def _add_common(p: argparse.ArgumentParser, airspeed_default: float | None = 15.0) -> None:
-    add_airframe(p, airspeed_default)
+def _add_common(p: argparse.ArgumentParser) -> None:
+    add_airframe(p)
+    add_position(p)
     p.add_argument("--hil", type=_endpoint("tcp"), default=None,
                    help="HIL link endpoint (default tcp:127.0.0.1:4560, + --instance for a node; "
                         "port 0 = any free port)")
@@ -157,6 +158,7 @@ def _add_world(p: argparse.ArgumentParser) -> None:
 
 
 def _world_options(args: argparse.Namespace):
+    from aircraft.registry import find_airframe
     from sitl.world import WorldOptions
     sc = _scenario_of(args.airframe, args.scenario)
     world = sc.world if sc is not None else None
@@ -165,7 +167,8 @@ def _world_options(args: argparse.Namespace):
     return WorldOptions(airframe=args.airframe, airspeed_mps=args.airspeed, imu_rate_hz=args.imu_rate,
                         physics_rate_hz=args.physics_rate, wind_ned_mps=wind, turbulence=turb,
                         seed=args.seed, initial_deviation=world.initial_deviation if world else (),
-                        altitude_m=world.altitude_m if world else 100.0)
+                        altitude_m=world.altitude_m if world else None,
+                        position_source=position_of(find_airframe(args.airframe), sc, args.position))
 
 
 def _say(text: str, stream=sys.stdout) -> None:
@@ -211,9 +214,9 @@ def cmd_node(args: argparse.Namespace) -> int:
     from controller.node import FlightNode, NodeOptions
     try:
         opts = NodeOptions(airframe=args.airframe, airspeed_mps=args.airspeed, method=args.method,
-                           observer=args.observer, law=args.law, design=args.design,
-                           scenario=args.scenario, hil=_hil_of(args), gcs=_gcs_of(args),
-                           gcs_bind=args.gcs_bind, instance=args.instance,
+                           position=args.position, observer=args.observer, law=args.law,
+                           design=args.design, scenario=args.scenario, hil=_hil_of(args),
+                           gcs=_gcs_of(args), gcs_bind=args.gcs_bind, instance=args.instance,
                            signing_key=args.signing_key, state_dir=args.state_dir,
                            timeout_s=args.timeout, connect_timeout_s=args.connect_timeout,
                            tlog=args.log, status_interval_s=args.status, **_spin(args),
@@ -236,8 +239,15 @@ def cmd_node(args: argparse.Namespace) -> int:
 
 
 def cmd_sitl(args: argparse.Namespace) -> int:
+    from aircraft.registry import find_airframe
     from sitl.session import SessionOptions, check, run_session
-    scenario = _scenario_of(args.airframe, args.scenario)   # the airframe and its scenario, before any child
+    # the airframe, its scenario, the position source and the design's choices, before any child
+    airframe = find_airframe(args.airframe)
+    scenario = _scenario_of(args.airframe, args.scenario)
+    position = position_of(airframe, scenario, args.position)
+    stack = airframe.load_stack()
+    stack.design_options(airspeed_mps=args.airspeed, position=position)
+    law = stack.law_for(scenario, args.law)
     duration = args.duration
     if scenario is not None and duration is None:
         duration = scenario.duration_s   # a scenario flies to its end, then is judged
@@ -250,7 +260,8 @@ def cmd_sitl(args: argparse.Namespace) -> int:
         judged = scenario is not None and not cut
         plant_record = args.record or (str(Path(tmp) / "plant.npz") if judged else None)
         node_record = str(Path(tmp) / "node.npz") if judged else None
-        opts = SessionOptions(airframe=args.airframe, airspeed_mps=args.airspeed, hil=_hil_of(args),
+        opts = SessionOptions(airframe=args.airframe, airspeed_mps=args.airspeed, position=position,
+                              law=law, hil=_hil_of(args),
                               gcs=_gcs_of(args), gcs_bind=args.gcs_bind, instance=args.instance,
                               signing_key=args.signing_key, state_dir=args.state_dir,
                               node_record=node_record, scenario=args.scenario, duration_s=duration,
@@ -264,10 +275,11 @@ def cmd_sitl(args: argparse.Namespace) -> int:
         code = run_session(opts)
         if code != 0 or not judged:
             return code
-        return _judge(args, scenario, plant_record, node_record)
+        return _judge(args, scenario, position, plant_record, node_record)
 
 
-def _judge(args: argparse.Namespace, scenario: Any, plant_record: str, node_record: str) -> int:
+def _judge(args: argparse.Namespace, scenario: Any, position: str, plant_record: str,
+           node_record: str) -> int:
     """The scenario's claims on the session's flight, printed as ``fly`` prints them (exit 1
     when one failed), or why they are not judged (the flight was cut short)."""
     from aircraft.registry import find_airframe
@@ -287,7 +299,8 @@ def _judge(args: argparse.Namespace, scenario: Any, plant_record: str, node_reco
         _say(f"sitl: the scenario {scenario.name} was cut short at t = {flown_s:.2f} s (of "
              f"{scenario.duration_s:g} s): its claims are not judged")
         return 0
-    design = obtain_design(airframe, stack, stack.design_options(airspeed_mps=args.airspeed),
+    design = obtain_design(airframe, stack, stack.design_options(airspeed_mps=args.airspeed,
+                                                                 position=position),
                            compute_here=True)
     try:
         log = merge_records(plant_record, node_record, airframe, design, scenario)
@@ -317,7 +330,7 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_plant)
 
     p = sub.add_parser("node", help="the flight node process (estimator + control law over MAVLink)")
-    _add_common(p, airspeed_default=None)
+    _add_common(p)
     p.add_argument("--design", default=None, metavar="FILE.npz",
                    help="the design to fly (written by `flightnode design --out`); default: the "
                         "cached design of --method and --airspeed, computed once by a child process")
@@ -334,7 +347,9 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_node)
 
     p = sub.add_parser("sitl", help="plant + flight node, a ground station can connect")
-    add_airframe(p, None)
+    add_airframe(p)
+    add_position(p)
+    p.add_argument("--law", default=None, help="the control law (default: the scenario's, else the airframe's)")
     p.add_argument("--hil", type=_endpoint("tcp"), default=None,
                    help="HIL link endpoint (default tcp:127.0.0.1:4560 + --instance)")
     _add_gcs(p)

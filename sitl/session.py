@@ -40,7 +40,9 @@ LISTEN_RE = re.compile(r"listening on (tcp:\S+)")
 @dataclass(frozen=True)
 class SessionOptions:
     airframe: str = "wing"
-    airspeed_mps: float | None = None        # None: the plant's 15 m/s, the node's parameters
+    airspeed_mps: float | None = None        # None: the airframe's (the node's: its parameters)
+    position: str | None = None              # the position source (None: the airframe's)
+    law: str | None = None                   # the node's law (None: the scenario's, else the airframe's)
     hil: str = "tcp:127.0.0.1:4560"
     # the node's ground-station endpoints (None: PX4 SITL's for the instance; (): none)
     gcs: tuple[str, ...] | None = None
@@ -147,10 +149,11 @@ class Child:
 
 def _plant_argv(o: SessionOptions) -> list[str]:
     argv = [sys.executable, "-m", "flightnode.cli", "plant", "--airframe", o.airframe,
-            "--airspeed", str(o.airspeed_mps or 15.0), "--hil", o.hil, "--timeout", str(o.timeout_s),
+            "--hil", o.hil, "--timeout", str(o.timeout_s),
             "--seed", str(o.seed), "--status", str(o.status_interval_s)]
     argv += ["--lockstep"] if o.speed is None else ["--speed", str(o.speed)]
-    for flag, value in (("--duration", o.duration_s), ("--scenario", o.scenario),
+    for flag, value in (("--airspeed", o.airspeed_mps), ("--position", o.position),
+                        ("--duration", o.duration_s), ("--scenario", o.scenario),
                         ("--turbulence", o.turbulence), ("--record", o.record)):
         if value is not None:
             argv += [flag, str(value)]
@@ -168,8 +171,8 @@ def _node_argv(o: SessionOptions, hil: str) -> list[str]:
             argv += ["--gcs", endpoint]
     if o.speed is not None:
         argv += ["--spin", "0"]  # free-running: the plant paces, no need to burn a core
-    for flag, value in (("--airspeed", o.airspeed_mps), ("--scenario", o.scenario),
-                        ("--log", o.tlog), ("--signing-key", o.signing_key),
+    for flag, value in (("--airspeed", o.airspeed_mps), ("--position", o.position), ("--law", o.law),
+                        ("--scenario", o.scenario), ("--log", o.tlog), ("--signing-key", o.signing_key),
                         ("--state-dir", o.state_dir), ("--record", o.node_record)):
         if value is not None:
             argv += [flag, str(value)]

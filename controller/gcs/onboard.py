@@ -58,7 +58,8 @@ def design_with_parameters(airframe: Any, stack: Any, profile: Any, options: Any
     if options.observer is not None:
         params.load_values(profile.estimator_value(options.observer))
     observer = profile.estimator(params.values) or options.observer
-    base = stack.design_options(method=options.method, airspeed_mps=options.airspeed_mps)
+    base = stack.design_options(method=options.method, airspeed_mps=options.airspeed_mps,
+                                position=options.position or airframe.position_source)
     if options.design is None:
         try:
             wanted = profile.design_options(base, dict(params.values))
@@ -240,7 +241,7 @@ class Onboard:
         if node._override is None:
             return False
         old = node.controller
-        node.controller = new = node.stack.controller(node.design, node.observer_kind, node.options.law)
+        node.controller = new = node.stack.controller(node.design, node.observer_kind, node.law)
         new.set_reference(old.reference)
         new.last_command = old.last_command
         self.profile.apply_live(node.design, new, self.params.values)
@@ -265,7 +266,7 @@ class Onboard:
         node = self.node
         try:
             design = read_design(Path(sw.path), node.airframe, node.stack)
-            ctl = node.stack.controller(design, sw.estimator, node.options.law)
+            ctl = node.stack.controller(design, sw.estimator, node.law)
             self.ready = (sw, design, ctl, None)
         except Exception as exc:   # anything that stops the build refuses the switch
             self.ready = (sw, None, None, f"{type(exc).__name__}: {exc}")
