@@ -152,10 +152,10 @@ class FlightNode:
             raise InputError(f"observer {options.observer!r}: one of {', '.join(stack.estimators)}")
         self.scenario = scenarios[options.scenario] if options.scenario else None
         self.law = law = stack.law_for(self.scenario, options.law)
-        self.profile = profile = stack.gcs_profile() if options.gcs else None
+        self.profile = profile = stack.gcs_profile(law) if options.gcs else None
         if options.gcs and profile is None:
-            log.warning("node: the %s has no ground-station profile: no ground-station link",
-                        airframe.name)
+            log.warning("node: the %s flying the %s law has no ground-station profile: no "
+                        "ground-station link", airframe.name, law)
         if profile is not None:
             from controller.gcs.onboard import design_with_parameters
             design, observer, params, mission_path = design_with_parameters(
@@ -189,6 +189,7 @@ class FlightNode:
         self.samples = 0
         self.sim_time_s = 0.0
         self.gps = None          # last HIL_GPS: navigation display only
+        self.battery = None      # the power module's last reading (a stack that reads it)
         self._controls = [0.0] * N_CONTROLS
         # what the ground station has the node fly (controller.gcs.onboard sets them); without
         # one, always armed on the scenario's references or the law's level-flight reference
@@ -329,7 +330,7 @@ class FlightNode:
                 elif mid == MSG_ID_ATT_POS_MOCAP and "mocap" in self._sensors:
                     self._fixes[1] = mocap_of(m)
                 elif mid == MSG_ID_BATTERY_STATUS and "battery" in self._sensors:
-                    self._fixes[2] = battery_of(m, self._sensor_usec)
+                    self._fixes[2] = self.battery = battery_of(m, self._sensor_usec)
                 elif mid == MSG_ID_HEARTBEAT and m.system_status == MAV_STATE_POWEROFF:
                     return EXIT_OK, f"the plant ended the run at t={self.sim_time_s:.3f} s"
             now = time.monotonic()

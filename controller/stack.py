@@ -188,8 +188,9 @@ class FlightStack(ABC):
         """The figure of a sweep, as a PNG."""
 
     # --- the ground station ---------------------------------------------------------------------
-    def gcs_profile(self) -> Any:
+    def gcs_profile(self, law: str | None = None) -> Any:
         """The airframe's side of the ground-station link (a ``controller.gcs.profile.GcsProfile``:
-        its modes, parameters, sticks and failsafe; docs/gcs.md), or None: then its node has no
-        ground-station link (it says so) and flies its command line's options."""
+        its modes, parameters, sticks and failsafe; docs/gcs.md) for a flight of ``law`` (None:
+        the default), or None: then its node has no ground-station link (it says so) and flies
+        its command line's options."""
         return None

@@ -214,6 +214,11 @@ class MahonyAttitudeEstimator:
     def quaternion(self) -> tuple[float, ...]:
         return self._q
 
+    def carry_on_from(self, other: MahonyAttitudeEstimator) -> None:
+        """Another filter's state (its attitude, bias, time), with this one's gains."""
+        self._q, self._b, self._t = other._q, list(other._b), other._t
+        self._started, self._last = other._started, other._last
+
     def update(self, accel_mps2: Sequence[float], gyro_radps: Sequence[float],
                accel_ref_ned_mps2: Sequence[float] | None = None,
                heading_rad: float | None = None) -> AttitudeEstimate:
@@ -338,6 +343,12 @@ class PositionVelocityFilter:
     def initialised(self) -> bool:
         """A position fix has initialised the horizontal axes."""
         return self._init[0] and self._init[1]
+
+    def carry_on_from(self, other: PositionVelocityFilter) -> None:
+        """Another filter's state (per axis: position, velocity, bias), with this one's gains."""
+        self._x = [list(x) for x in other._x]
+        self._init = list(other._init)
+        self.accel_ned_mps2 = other.accel_ned_mps2
 
     def predict(self, accel_ned_mps2: Sequence[float]) -> None:
         """One IMU period with the inertial acceleration measured (NED, m/s^2, gravity removed)."""
@@ -466,6 +477,12 @@ class QuadEstimator:
         self.rejected = 0
         self._last: QuadEstimate | None = None
 
+    def carry_on_from(self, other: QuadEstimator) -> None:
+        """Another estimator's state (its filters'), with this one's gains."""
+        self.attitude.carry_on_from(other.attitude)
+        self.position.carry_on_from(other.position)
+        self._since_fix, self._last = other._since_fix, other._last
+
     def update(self, accel_mps2: Sequence[float], gyro_radps: Sequence[float],
                position_ned_m: Sequence[float] | None = None,
                velocity_ned_mps: Sequence[float] | None = None,
@@ -544,6 +561,9 @@ class AngleObserver:
         self._theta = 0.0
         self._phi = 0.0
         self.rejected = 0
+
+    def carry_on_from(self, other: AngleObserver) -> None:
+        self.gyro_bias_radps, self._theta, self._phi = other.gyro_bias_radps, other._theta, other._phi
 
     def update(self, accel_mps2: Sequence[float], gyro_radps: Sequence[float]) -> TiltEstimate:
         fx, fy, _ = accel_mps2[0], accel_mps2[1], accel_mps2[2]
@@ -626,6 +646,10 @@ class RotorDragObserver:
         self._lon = [0.0, 0.0]   # u, theta
         self._lat = [0.0, 0.0]   # v, -phi (the lateral subsystem is the longitudinal one with v, -phi)
         self.rejected = 0
+
+    def carry_on_from(self, other: RotorDragObserver) -> None:
+        self.gyro_bias_radps = other.gyro_bias_radps
+        self._lon, self._lat = list(other._lon), list(other._lat)
 
     def update(self, accel_mps2: Sequence[float], gyro_radps: Sequence[float]) -> DragEstimate:
         fx, fy, fz = accel_mps2

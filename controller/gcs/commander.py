@@ -7,13 +7,14 @@ failsafe actuators (disarmed).
 
 Rules (PX4's where they fit, PX4 ``src/modules/commander/Commander.cpp``):
 
-* The aircraft starts armed, in the air, at its trim (the plant launches it there): in
-  AUTO.MISSION when a scenario flies, else in STABILIZED with centred sticks (the law's
-  level-flight reference at the trim airspeed, exactly what a node without a ground station
-  flies).
+* The aircraft starts armed, flying what a node without a ground station flies: in
+  AUTO.MISSION when a scenario flies, else in the airframe's first stick mode with centred
+  sticks (the wing: STABILIZED, the law's level-flight reference at the trim airspeed, where the
+  plant launches it; the quadrotor: Position, its take-off to the hover point).
 * Arming runs the pre-arm checks (the observer converged, the plant link alive, the design
   valid) and is refused with TEMPORARILY_REJECTED and a STATUSTEXT naming the failed check;
-  disarming in the air needs the force code (param2 = 21196), as PX4's "not landed" check.
+  disarming in the air needs the force code (param2 = 21196), as PX4's "not landed" check; on
+  the ground (a quadrotor landed) it needs none.
 * A mode the airframe has not is DENIED; AUTO is refused (flying a mission is the next step)
   unless the scenario is flying in it; MANUAL needs sticks (MANUAL_CONTROL) heard within
   COM_RC_LOSS_T and OFFBOARD a setpoint within COM_OF_LOSS_T (TEMPORARILY_REJECTED). STABILIZED
@@ -26,15 +27,15 @@ Rules (PX4's where they fit, PX4 ``src/modules/commander/Commander.cpp``):
   than real time): sticks heard once then silent for COM_RC_LOSS_T in MANUAL or STABILIZED;
   offboard setpoints silent for COM_OF_LOSS_T in OFFBOARD; with NAV_DLL_ACT 1, every ground
   station's HEARTBEAT (MAV_TYPE_GCS) silent for COM_DL_LOSS_T in a mode the ground station
-  drives. The airframe's hold then flies (the wing: wings level, the airspeed held) until the
-  input comes back; AUTO flies on.
+  drives. The airframe's failsafe flight then flies (the wing: wings level, the airspeed held;
+  the quadrotor: hold the position and descend to land) until the input comes back; AUTO
+  flies on.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import logging
-import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -140,7 +141,8 @@ class Commander:
                 current = last.reference if last is not None and last.kind == "law" and last.reference is not None \
                     else (self.snapshot.reference if self.snapshot is not None else None)
             estimate = self.snapshot.estimate if self.snapshot is not None else None
-            self._hold_reference = self.profile.hold_reference(self.design, estimate, current)
+            asked = self.mode if self.failsafe is None and self.mode.kind == KIND_HOLD else None
+            self._hold_reference = self.profile.hold_reference(self.design, estimate, current, asked)
         return self._hold_reference
 
     # --- HEARTBEAT ---------------------------------------------------------------------------
@@ -180,7 +182,7 @@ class Commander:
             return "plant link lost (no IMU sample answered for a second)"
         if not s.engaged:
             return "observer not converged (still in its acquisition)"
-        if not all(math.isfinite(v) for v in s.estimate[:8]):
+        if not self.profile.estimate_finite(s.estimate):
             return "observer estimate not finite"
         if self.design_ok is not None:
             return f"design not valid: {self.design_ok}"
@@ -199,11 +201,16 @@ class Commander:
             return px4.RESULT_ACCEPTED, "Armed by external command"
         if not self.armed:
             return px4.RESULT_ACCEPTED, ""
-        if not force:
+        if not force and not self.landed():
             return (px4.RESULT_TEMPORARILY_REJECTED,
                     "Disarming denied: in the air (param2 21196 forces it: the failsafe actuators)")
         self.armed = False
         return px4.RESULT_ACCEPTED, "Disarmed by external command: failsafe actuators"
+
+    def landed(self) -> bool:
+        """On the ground, as the node's last report shows it (the airframe's view of it)."""
+        s = self.snapshot
+        return s is not None and self.profile.view(self.design, s.estimate, s.reference, s.command).landed
 
     def set_mode(self, base_mode: int, main: int, sub: int) -> tuple[int, str]:
         """(MAV_RESULT, text) of a mode change (DO_SET_MODE, or SET_MODE, which has no ACK)."""

@@ -61,6 +61,7 @@ class Snapshot:
     design_seq: int
     rejected_samples: int
     snapshots_dropped: int = 0
+    battery: Any = None        # the power module's last reading (link.hil.BatteryReading), if any
 
 
 @dataclass(frozen=True)

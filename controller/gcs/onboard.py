@@ -182,7 +182,7 @@ class Onboard:
         ctl = node.controller
         return Snapshot(now, node.sim_time_s, node.samples, ctl.engaged, ctl.estimate,
                         ctl.reference, ctl.last_command, gps, self.directive_seq, self.design_seq,
-                        ctl.rejected_samples, self.bridge.dropped)
+                        ctl.rejected_samples, self.bridge.dropped, node.battery)
 
     def _apply(self, d: Directive) -> None:
         """Fly what the link's commander says (from the next IMU sample on)."""

@@ -14,12 +14,13 @@ its flight stack, ``FlightStack.gcs_profile()``, an object of this interface:
 * how a new design takes over from the flying one without a jump in the actuators
   (``transfer``) and how the law restarts when a mode hands it the controls (``engage``);
 * what it does in a failsafe (``hold_reference``) and disarmed (``failsafe_command``);
-* what a ground station shows of it (``view``, ``battery``) and the status line (``follow``).
+* what a ground station shows of it (``view``, ``battery``, ``sensors``) and the status line
+  (``follow``).
 
 A profile is stateless: each method takes the design it works on. The link process and the
-flight node each hold one. The quadrotor implements the same interface with its own modes
-(OFFBOARD by SET_POSITION_TARGET_LOCAL_NED) and failsafe (hold and descend); docs/gcs.md says
-how.
+flight node each hold one: the wing's in ``controller.wing.gcs``, the quadrotor's (its own
+modes, OFFBOARD by SET_POSITION_TARGET_LOCAL_NED, its failsafe: hold and descend) in
+``controller.quad.gcs``; docs/gcs.md says how.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
+from controller.gcs import px4
 from controller.gcs.params import ParamSpec
 
 #: what a mode does with the controls
@@ -53,6 +55,12 @@ class Sticks(NamedTuple):
 
 CENTRED = Sticks(0.0, 0.0, 0.5, 0.0)
 
+#: SYS_STATUS's sensors of an airframe with the plant's IMU, magnetometer, barometer and GPS
+SENSORS_PRESENT = (px4.SENSOR_3D_GYRO | px4.SENSOR_3D_ACCEL | px4.SENSOR_3D_MAG
+                   | px4.SENSOR_ABSOLUTE_PRESSURE | px4.SENSOR_GPS | px4.SENSOR_AHRS
+                   | px4.SENSOR_ANGULAR_RATE_CONTROL | px4.SENSOR_ATTITUDE_STABILIZATION
+                   | px4.SENSOR_MOTOR_OUTPUTS | px4.SENSOR_BATTERY | px4.SENSOR_PREARM_CHECK)
+
 
 @dataclass(frozen=True)
 class ModeSpec:
@@ -74,7 +82,9 @@ class VehicleView:
     """What the telemetry shows of the estimate and of what the law does, SI units.
 
     ``nav_*``: the references the law flies (NAV_CONTROLLER_OUTPUT); ``airspeed_error_mps``
-    reference minus estimate; ``throttle``: 0..1."""
+    reference minus estimate; ``throttle``: 0..1. ``yaw_rad``, ``position_ned_m`` (from the home
+    point) and ``velocity_ned_mps``: the estimate's, None when it has none (the telemetry then
+    shows the GPS's course and fix); ``landed``: on the ground (EXTENDED_SYS_STATE)."""
 
     roll_rad: float
     pitch_rad: float
@@ -84,6 +94,10 @@ class VehicleView:
     nav_roll_rad: float
     nav_pitch_rad: float
     airspeed_error_mps: float
+    yaw_rad: float | None = None
+    position_ned_m: tuple[float, float, float] | None = None
+    velocity_ned_mps: tuple[float, float, float] | None = None
+    landed: bool = False
 
 
 @dataclass(frozen=True)
@@ -161,9 +175,12 @@ class GcsProfile(ABC):
         the setpoint is ignored."""
 
     @abstractmethod
-    def hold_reference(self, design: Any, estimate: Any, current: Any) -> Any:
-        """The failsafe's reference (the wing: wings level, hold the airspeed); ``current``: the
-        reference flown (None: none, e.g. from MANUAL), ``estimate`` None before any."""
+    def hold_reference(self, design: Any, estimate: Any, current: Any,
+                       mode: ModeSpec | None = None) -> Any:
+        """The failsafe's reference (the wing: wings level, hold the airspeed; the quadrotor:
+        hold the position and descend to land), or with ``mode`` that of the hold mode asked
+        for (of kind hold); ``current``: the reference flown (None: none, e.g. from MANUAL),
+        ``estimate`` None before any."""
 
     @abstractmethod
     def manual_command(self, design: Any, estimate: Any, sticks: Sticks,
@@ -184,8 +201,17 @@ class GcsProfile(ABC):
         """The telemetry's view of the estimate and of the law."""
 
     @abstractmethod
-    def battery(self, design: Any, command: Any) -> BatteryState:
-        """The battery as the node knows it."""
+    def battery(self, design: Any, reading: Any, command: Any) -> BatteryState:
+        """The battery as the node knows it: ``reading`` the power module's last
+        (``link.hil.BatteryReading``), None when it has none (or none yet)."""
+
+    @abstractmethod
+    def estimate_finite(self, estimate: Any) -> bool:
+        """Whether the estimate's states are all numbers (a pre-arm check)."""
+
+    def sensors(self, design: Any) -> int:
+        """SYS_STATUS's sensors present (MAV_SYS_STATUS_SENSOR bits) with this design."""
+        return SENSORS_PRESENT
 
     @abstractmethod
     def describe_reference(self, reference: Any) -> str:

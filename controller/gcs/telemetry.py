@@ -9,14 +9,16 @@ QGroundControl reads them (``src/Vehicle/Vehicle.cc``, ``src/Vehicle/FactGroups`
   plant; the node flies on the IMU alone), their health (the plant link alive), the law's
   loops, the pre-arm bit (QGC's "ready to fly"), the battery as the node knows it, the link's
   shed fraction as drop_rate_comm;
-* ATTITUDE, ATTITUDE_QUATERNION: the observer's roll, pitch and rates; yaw from the GPS course
-  (the observer has no heading state);
-* GLOBAL_POSITION_INT, LOCAL_POSITION_NED, GPS_RAW_INT, ALTITUDE: the GPS, home the field;
-* VFR_HUD: airspeed = the observer's airspeed estimate (no pitot: the propeller is the probe);
+* ATTITUDE, ATTITUDE_QUATERNION: the estimate's roll, pitch, rates and heading (the wing's
+  observer has none: the GPS course);
+* GLOBAL_POSITION_INT, LOCAL_POSITION_NED, ALTITUDE: the estimate's position (the quadrotor's)
+  or else the GPS's fix (the wing's), home the field; GPS_RAW_INT: the fix;
+* VFR_HUD: airspeed = the estimate's (the wing's observer's û: no pitot, the propeller is the
+  probe);
 * NAV_CONTROLLER_OUTPUT: the references the law flies;
 * BATTERY_STATUS: the pack as the node knows it (``GcsProfile.battery``): without a battery
   sensor its nominal voltage in cell 0, current and remaining unknown (-1);
-* HOME_POSITION, EXTENDED_SYS_STATE (in the air), MISSION_CURRENT.
+* HOME_POSITION, EXTENDED_SYS_STATE (on the ground or in the air), MISSION_CURRENT.
 
 Rates (MAV_CMD_SET_MESSAGE_INTERVAL) are per client.
 """
@@ -68,10 +70,6 @@ setpoints, MAVLink 2. Not: FTP, fences or rally points (not answered, so not cla
 setpoints (the wing's law takes none), flight termination."""
 
 _UINT16_MAX = 0xFFFF
-_SENSORS_PRESENT = (px4.SENSOR_3D_GYRO | px4.SENSOR_3D_ACCEL | px4.SENSOR_3D_MAG
-                    | px4.SENSOR_ABSOLUTE_PRESSURE | px4.SENSOR_GPS | px4.SENSOR_AHRS
-                    | px4.SENSOR_ANGULAR_RATE_CONTROL | px4.SENSOR_ATTITUDE_STABILIZATION
-                    | px4.SENSOR_MOTOR_OUTPUTS | px4.SENSOR_BATTERY | px4.SENSOR_PREARM_CHECK)
 
 
 class ProtocolVersionMessage(MAVLinkMessage):
@@ -101,6 +99,11 @@ def _clamp_int(value: float, lo: int, hi: int) -> int:
     if not math.isfinite(value):
         return lo
     return min(max(int(round(value)), lo), hi)
+
+
+def _millivolts(voltage_v: float) -> int:
+    """A battery voltage as MAVLink sends it (UINT16_MAX: unknown)."""
+    return _clamp_int(voltage_v * 1000.0, 0, _UINT16_MAX - 1) if math.isfinite(voltage_v) else _UINT16_MAX
 
 
 class Telemetry:
@@ -133,8 +136,6 @@ class Telemetry:
             return self.heartbeat(commander)
         if msg_id == px4.MSG_SYS_STATUS:
             return self._sys_status(s, commander, link_stats)
-        if msg_id == px4.MSG_EXTENDED_SYS_STATE:
-            return self.pack(mav.extended_sys_state_encode(0, px4.LANDED_STATE_IN_AIR))
         if msg_id == px4.MSG_HOME_POSITION:
             return self.home_position()
         if msg_id == px4.MSG_MISSION_CURRENT:
@@ -148,12 +149,18 @@ class Telemetry:
         if s is None:
             return None
         view: VehicleView = self.profile.view(self.design, s.estimate, s.reference, s.command)
+        if msg_id == px4.MSG_EXTENDED_SYS_STATE:
+            return self.pack(mav.extended_sys_state_encode(
+                0, px4.LANDED_STATE_ON_GROUND if view.landed else px4.LANDED_STATE_IN_AIR))
         boot_ms = self._boot_ms(s)
         g = s.gps
-        yaw = 0.0
-        if g is not None and g[7] > 100:   # a course below 1 m/s means nothing
-            yaw = math.radians(g[11] * 0.01)
-            yaw = yaw - 2.0 * math.pi if yaw > math.pi else yaw
+        yaw = view.yaw_rad
+        if yaw is None:   # no heading estimated: the GPS's course (below 1 m/s it means nothing)
+            yaw = 0.0
+            if g is not None and g[7] > 100:
+                yaw = math.radians(g[11] * 0.01)
+        yaw = math.remainder(yaw, 2.0 * math.pi)
+        heading_cdeg = int(round(math.degrees(yaw) * 100.0)) % 36000
         if msg_id == px4.MSG_ATTITUDE:
             p, q, r = view.rates_radps
             return self.pack(mav.attitude_encode(boot_ms, view.roll_rad, view.pitch_rad, yaw, p, q, r))
@@ -161,44 +168,56 @@ class Telemetry:
             w, x, y, z = attitude_quaternion(view.roll_rad, view.pitch_rad, yaw)
             p, q, r = view.rates_radps
             return self.pack(mav.attitude_quaternion_encode(boot_ms, w, x, y, z, p, q, r))
+        # the position: the estimate's when it has one, else the GPS's fix
+        position = view.position_ned_m
+        velocity = view.velocity_ned_mps or (0.0, 0.0, 0.0)
+        if position is None and g is not None:
+            position = (*_local_ne(g[2] * 1e-7, g[3] * 1e-7), -(g[4] * 1e-3 - HOME_ALT_M))
+            velocity = (g[8] * 0.01, g[9] * 0.01, g[10] * 0.01)
         if msg_id == px4.MSG_VFR_HUD:
             ground, alt_m, climb = 0.0, 0.0, 0.0
-            if g is not None:
-                ground, alt_m, climb = g[7] * 0.01, g[4] * 1e-3, -g[10] * 0.01
-            return self.pack(mav.vfr_hud_encode(view.airspeed_mps, ground, int(math.degrees(yaw)) % 360,
+            if position is not None:
+                ground, alt_m, climb = math.hypot(velocity[0], velocity[1]), HOME_ALT_M - position[2], -velocity[2]
+            return self.pack(mav.vfr_hud_encode(view.airspeed_mps, ground, heading_cdeg // 100,
                                                 _clamp_int(100.0 * view.throttle, 0, 100), alt_m, climb))
         if msg_id == px4.MSG_NAV_CONTROLLER_OUTPUT:
             nav_roll = math.degrees(view.nav_roll_rad) if math.isfinite(view.nav_roll_rad) else 0.0
             nav_pitch = math.degrees(view.nav_pitch_rad) if math.isfinite(view.nav_pitch_rad) else 0.0
             return self.pack(mav.nav_controller_output_encode(
-                nav_roll, nav_pitch, int(math.degrees(yaw)) % 360, 0, 0, 0.0,
+                nav_roll, nav_pitch, heading_cdeg // 100, 0, 0, 0.0,
                 view.airspeed_error_mps if math.isfinite(view.airspeed_error_mps) else 0.0, 0.0))
         if msg_id == px4.MSG_BATTERY_STATUS:
-            return self._battery(self.profile.battery(self.design, s.command))
-        if g is None:
-            return None
-        time_usec, fix, lat, lon, alt, eph, epv, vel, vn, ve, vd, cog, sats = g
-        if msg_id == px4.MSG_GLOBAL_POSITION_INT:
-            home_mm = int(HOME_ALT_M * 1000)
-            return self.pack(mav.global_position_int_encode(
-                boot_ms, lat, lon, alt, alt - home_mm, vn, ve, vd,
-                _UINT16_MAX if vel <= 100 else int(cog) % 36000))
-        if msg_id == px4.MSG_LOCAL_POSITION_NED:
-            north, east = _local_ne(lat * 1e-7, lon * 1e-7)
-            down = -(alt * 1e-3 - HOME_ALT_M)
-            return self.pack(mav.local_position_ned_encode(boot_ms, north, east, down,
-                                                           vn * 0.01, ve * 0.01, vd * 0.01))
+            return self._battery(self.profile.battery(self.design, s.battery, s.command))
         if msg_id == px4.MSG_GPS_RAW_INT:
+            if g is None:
+                return None
+            time_usec, fix, lat, lon, alt, eph, epv, vel, vn, ve, vd, cog, sats = g
             return self.pack(mav.gps_raw_int_encode(time_usec, fix, lat, lon, alt, eph, epv, vel,
                                                     cog, sats))
+        if position is None or not all(math.isfinite(v) for v in (*position, *velocity)):
+            return None
+        north, east, down = position
+        if msg_id == px4.MSG_LOCAL_POSITION_NED:
+            return self.pack(mav.local_position_ned_encode(boot_ms, north, east, down, *velocity))
+        amsl = HOME_ALT_M - down
+        if msg_id == px4.MSG_GLOBAL_POSITION_INT:
+            if view.position_ned_m is None:   # the fix as it came
+                lat, lon, alt_mm = g[2], g[3], g[4]
+            else:
+                lat_deg, lon_deg = _lat_lon(north, east)
+                lat, lon, alt_mm = int(round(lat_deg * 1e7)), int(round(lon_deg * 1e7)), int(round(amsl * 1000))
+            speed = math.hypot(velocity[0], velocity[1])
+            return self.pack(mav.global_position_int_encode(
+                boot_ms, lat, lon, alt_mm, alt_mm - int(HOME_ALT_M * 1000),
+                *(_clamp_int(100.0 * v, -32768, 32767) for v in velocity),
+                heading_cdeg if view.yaw_rad is not None or speed > 1.0 else _UINT16_MAX))
         if msg_id == px4.MSG_ALTITUDE:
-            amsl = alt * 1e-3
-            rel = amsl - HOME_ALT_M
-            return self.pack(mav.altitude_encode(time_usec, amsl, amsl, rel, rel, -1000.5, -1.0))
+            t_usec = int(s.sim_s * 1e6)
+            return self.pack(mav.altitude_encode(t_usec, amsl, amsl, -down, -down, -1000.5, -1.0))
         return None
 
     def _sys_status(self, s: Snapshot | None, commander: Any, link_stats: dict) -> bytes:
-        present = _SENSORS_PRESENT | (px4.SENSOR_RC_RECEIVER if commander.sticks_heard_s is not None else 0)
+        present = self.profile.sensors(self.design) | (px4.SENSOR_RC_RECEIVER if commander.sticks_heard_s is not None else 0)
         enabled = present
         health = 0
         if commander.plant_alive():   # the sensors come from the plant: healthy while it answers
@@ -209,19 +228,19 @@ class Telemetry:
                 health |= px4.SENSOR_RC_RECEIVER
         if commander.prearm_failure() is None:
             health |= px4.SENSOR_PREARM_CHECK
-        battery: BatteryState = self.profile.battery(self.design, s.command if s else None)
+        battery: BatteryState = self.profile.battery(self.design, s.battery if s else None,
+                                                     s.command if s else None)
         received = max(link_stats.get("received", 0), 1)
         drop = _clamp_int(10000.0 * link_stats.get("shed", 0) / (received + link_stats.get("shed", 0)), 0, 10000)
         return self.pack(self.mav.sys_status_encode(
-            present, enabled, health, 0, _clamp_int(battery.voltage_v * 1000.0, 0, _UINT16_MAX - 1),
+            present, enabled, health, 0, _millivolts(battery.voltage_v),
             -1 if battery.current_a is None else _clamp_int(battery.current_a * 100.0, -1, 32767),
             -1 if battery.remaining_frac is None else _clamp_int(100.0 * battery.remaining_frac, 0, 100),
             drop, _clamp_int(link_stats.get("bad", 0), 0, _UINT16_MAX), 0, 0, 0, 0))
 
     def _battery(self, b: BatteryState) -> bytes:
         # the pack voltage in cell 0 when the cells are not measured (common.xml BATTERY_STATUS)
-        mv = _clamp_int(b.voltage_v * 1000.0, 0, 65534)
-        voltages = [mv] + [_UINT16_MAX] * 9
+        voltages = [_millivolts(b.voltage_v)] + [_UINT16_MAX] * 9
         return self.pack(self.mav.battery_status_encode(
             0, 1, 1, 32767, voltages,                       # id, ALL, LIPO, temperature unknown
             -1 if b.current_a is None else _clamp_int(b.current_a * 100.0, -1, 32767),
@@ -262,6 +281,13 @@ def _local_ne(lat_deg: float, lon_deg: float) -> tuple[float, float]:
     north = math.radians(lat_deg - HOME_LAT_DEG) * EARTH_RADIUS_M
     east = math.radians(lon_deg - HOME_LON_DEG) * EARTH_RADIUS_M * math.cos(math.radians(HOME_LAT_DEG))
     return north, east
+
+
+def _lat_lon(north_m: float, east_m: float) -> tuple[float, float]:
+    """The latitude and longitude (degrees) of a point north and east of the home field."""
+    lat = HOME_LAT_DEG + math.degrees(north_m / EARTH_RADIUS_M)
+    lon = HOME_LON_DEG + math.degrees(east_m / (EARTH_RADIUS_M * math.cos(math.radians(HOME_LAT_DEG))))
+    return lat, lon
 
 
 def message_id_known(msg_id: int) -> bool:

@@ -126,6 +126,19 @@ class QuadStateEstimator:
     def estimate(self) -> QuadState:
         return self._last
 
+    def carry_on_from(self, other: QuadStateEstimator) -> None:
+        """Another design's estimator hands over (a re-design in flight): its calibration and
+        its filters' states, run on from here with this design's gains."""
+        self._cal, self._fix, self._heading_fix = other._cal, other._fix, other._heading_fix
+        self._baro_sum, self._baro_n, self._baro_zero_m = other._baro_sum, other._baro_n, other._baro_zero_m
+        self._mag_sum, self._mag_n = list(other._mag_sum), other._mag_n
+        self._battery_v, self._last = other._battery_v, other._last
+        if other._nav is not None:
+            self._start()
+            self._nav.carry_on_from(other._nav)
+            self._angle.carry_on_from(other._angle)
+            self._drag.carry_on_from(other._drag)
+
     @property
     def calibrated(self) -> bool:
         return self._nav is not None

@@ -205,11 +205,22 @@ class AxisLoop:
         u = u_m - e
         if self._integral:
             u -= Ke[n] * self._iota
-        return u, (xm, u_m, angle_err)
+        return u, (xm, u_m, angle_err, u)
+
+    def carry_on_from(self, other: AxisLoop, u_before: float | None, u_now: float | None) -> None:
+        """Another design's loop of this axis hands over (at a tick boundary): its states, and
+        the integrator moved so that this loop's command ``u_now`` (computed on those states)
+        becomes ``u_before``, the other's for the same estimate and reference (when both are
+        given and the loop has an integrator)."""
+        self._xm = None if other._xm is None else list(other._xm)
+        self._omega, self._u_prev, self._iota = other._omega, other._u_prev, other._iota
+        gain = self._Ke[self._n] if self._integral else 0.0
+        if u_before is not None and u_now is not None and gain != 0.0:
+            self._iota += (u_now - u_before) / gain
 
     def advance(self, memo: tuple, u_applied: float, integrate: bool = True) -> None:
         """The sample's end: the reference model, the rotor model and the integrator move on."""
-        xm, u_m, angle_err = memo
+        xm, u_m, angle_err, _ = memo
         Aa, Ba = self._Aa, self._Ba
         if self._n == 4:
             x0, x1, x2, x3 = xm
@@ -297,6 +308,27 @@ class _LawBase:
     def _set_outer(self, state: Any) -> None:
         """The outer loop's state after a period (``_Pending.outer``)."""
 
+    def _outer(self) -> Any:
+        """The outer loop's state (as ``_set_outer`` takes it)."""
+
+    def carry_on_from(self, other: _LawBase, before: tuple | None, now: tuple | None) -> None:
+        """Another design of this law hands over at a tick boundary: its states, the attitude
+        integrators moved so that each axis' command ``now`` (this law's, on those states) becomes
+        ``before`` (the other's). Then the command must be computed again."""
+        for i, (mine, theirs) in enumerate(zip((self.roll, self.pitch, self.yaw),
+                                               (other.roll, other.pitch, other.yaw))):
+            mine.carry_on_from(theirs, None if before is None else before[i],
+                               None if now is None else now[i])
+        self._yaw_ref, self._last = other._yaw_ref, other._last
+        self._battery_current_a, self._v_oc = other._battery_current_a, other._v_oc
+        self._set_outer(other._outer())
+        self._pending = None
+
+    def axis_commands(self) -> tuple[float, float, float] | None:
+        """The attitude axes' commands of the last command computed (None: none pending)."""
+        p = self._pending
+        return None if p is None else tuple(m[3] for m in p.memos)   # type: ignore[return-value]
+
     def advance(self) -> None:
         """Move the states over the period of the last command computed (the one flown)."""
         pending = self._pending
@@ -382,6 +414,9 @@ class PositionCascadeLaw(_LawBase):
     def _set_outer(self, state: tuple[float, float]) -> None:
         self._tilt_ref = state
 
+    def _outer(self) -> tuple[float, float] | None:
+        return self._tilt_ref
+
     def command(self, est: QuadEstimate, ref: PositionReference, battery_v: float) -> MotorCommand:
         """``est`` from ``observer.quad.QuadEstimator`` (NED position and velocity, attitude, body
         rates), ``ref`` the hover point, ``battery_v`` the terminal voltage measured (V)."""
@@ -439,6 +474,9 @@ class VelocityLaw(_LawBase):
 
     def _set_outer(self, state: tuple[tuple[float, float], tuple[float, float]]) -> None:
         self._eta, self._rate_ref_last = state
+
+    def _outer(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        return self._eta, self._rate_ref_last
 
     def tilt_references(self, ref: VelocityReference) -> tuple[float, float]:
         """(phi_r, theta_r) of the traditional scheme: the tilt that flies (v_r, u_r) in steady
@@ -572,6 +610,20 @@ class QuadFlightLaw:
         """The command of the coming period; it changes nothing but what the next advance takes
         as flown."""
         return self._inner(est, ref, advance=False)
+
+    def take_over(self, other: QuadFlightLaw, est: Any, ref: QuadReference) -> MotorCommand:
+        """This law (another design of the same law) carries on from ``other`` at a tick
+        boundary, after its update: its states, the attitude integrators set so that each
+        axis' command is the one ``other`` computed ahead for the same estimate and reference
+        (the altitude and position PDs have no state: a change of their gains acts at once).
+        Returns the command ahead."""
+        self._still, self.landed, self._inner_fresh = other._still, other.landed, other._inner_fresh
+        before = other.inner.axis_commands()
+        self.inner.carry_on_from(other.inner, None, None)
+        self.command(est, ref)
+        now = self.inner.axis_commands()
+        self.inner.carry_on_from(other.inner, before, now)
+        return self.command(est, ref)
 
     def advance_and_command(self, est: Any, ref: QuadReference) -> MotorCommand:
         """The law's states over the period just measured (the landing's touch-down detector

@@ -197,6 +197,14 @@ class QuadStack(FlightStack):
         speed = math.sqrt(n.u_mps * n.u_mps + n.v_mps * n.v_mps + n.w_mps * n.w_mps)
         return Telemetry(n.phi_rad, n.theta_rad, n.psi_rad, n.p_radps, n.q_radps, n.r_radps, speed)
 
+    def gcs_profile(self, law: str | None = None) -> Any:
+        """Its ground-station modes give position references: a flight of the cascade's (the
+        velocity laws fly without a ground-station link)."""
+        if (law or self.laws[0]) != "cascade":
+            return None
+        from controller.quad.gcs import PROFILE
+        return PROFILE
+
     def shadow(self, design: QuadDesign, estimator: str) -> ShadowObserver:
         other = next(k for k in self.estimators if k != estimator)
         return ShadowObserver(QuadStateEstimator(design, other), other, divergence, NAN_STATE)

@@ -278,7 +278,8 @@ class WingGcsProfile(GcsProfile):
             u = self._airspeed(design, thrust, values)
         return Reference(u, phi, gamma)
 
-    def hold_reference(self, design: Design, estimate: StateEstimate, current: Any) -> Reference:
+    def hold_reference(self, design: Design, estimate: StateEstimate, current: Any,
+                       mode: ModeSpec | None = None) -> Reference:
         if isinstance(current, Reference):
             u = current.u_mps
         elif estimate is None:   # nothing flown yet: the trim airspeed
@@ -339,9 +340,12 @@ class WingGcsProfile(GcsProfile):
                            estimate.airspeed_mps, min(max(throttle, 0.0), 1.0),
                            nav_roll, nav_gamma + alpha, error)
 
-    def battery(self, design: Design, command: Any) -> BatteryState:
+    def battery(self, design: Design, reading: Any, command: Any) -> BatteryState:
         # an ideal source in the plant, and no battery sensor in the node: the nominal pack
         return BatteryState(voltage_v=design.params.battery_voltage_v, cells=_CELLS, measured=False)
+
+    def estimate_finite(self, estimate: StateEstimate) -> bool:
+        return all(math.isfinite(v) for v in estimate[:8])
 
     def describe_reference(self, reference: Any) -> str:
         if not isinstance(reference, Reference):

@@ -213,7 +213,7 @@ class WingStack(FlightStack):
         from controller.wing.sensitivity import plot
         plot(report, path)
 
-    def gcs_profile(self) -> Any:
+    def gcs_profile(self, law: str | None = None) -> Any:
         from controller.wing.gcs import PROFILE
         return PROFILE
 

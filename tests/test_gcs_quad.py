@@ -1,0 +1,245 @@
+"""The quadrotor's side of the ground-station link: its profile in one process (parameters,
+the design check, setpoints and failsafe references, the bumpless switch of a new design flown
+in closed loop), then a real quad SITL session driven by a pymavlink ground station: connect,
+parameters, a refused and a live re-design, OFFBOARD position setpoints flown, the failsafe's
+descent to the floor, disarm and arm, asserted on simulated time and the estimated position."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as mavlink2
+
+from aircraft.registry import find_airframe
+from controller.design_store import obtain_design
+from controller.gcs import px4
+from controller.gcs.commander import Commander, vehicle_parameters
+from controller.gcs.messages import Snapshot
+from controller.gcs.profile import CENTRED, Sticks
+from controller.quad.gcs import PROFILE
+from controller.quad.law import PositionReference, QuadReference
+from gcs_client import Gcs, Session
+
+
+@pytest.fixture(scope="module")
+def quad():
+    return find_airframe("quad")
+
+
+@pytest.fixture(scope="module")
+def design(quad):
+    stack = quad.load_stack()
+    return obtain_design(quad, stack, stack.design_options(position="mocap"), compute_here=True)
+
+
+def _values() -> dict[str, float]:
+    return {s.name: s.default for s in vehicle_parameters(PROFILE)}
+
+
+# ------------------------------------------------------------------------------ the profile
+
+def test_parameters_round_trip_and_the_check_refuses_unstable_loops_and_filters(quad, design):
+    stack = quad.load_stack()
+    values = _values()
+    assert all(len(name) <= 16 for name in values)
+    assert PROFILE.design_options(design.options, values) == design.options
+    assert PROFILE.design_values(design).items() <= values.items()
+    assert PROFILE.check_design(design, "aided") is None
+    for change, why in (
+            (dict(altitude=dataclasses.replace(design.altitude, kd_ns_per_m=0.0)), "altitude loop"),
+            (dict(position=dataclasses.replace(design.position, kp_rad_per_m=-0.1)), "position loop"),
+            (dict(roll=dataclasses.replace(design.roll, K=-design.roll.K)), "roll loop"),
+            (dict(estimator=dataclasses.replace(design.estimator, mahony=dataclasses.replace(
+                design.estimator.mahony, ki_per_s2=0.0))), "attitude filter")):
+        assert why in PROFILE.check_design(dataclasses.replace(design, **change), "aided")
+    assert stack.gcs_profile("traditional") is None   # its modes give positions: the cascade's
+
+
+def test_setpoints_sticks_and_the_failsafe_land_where_it_is(design):
+    mav = mavlink2.MAVLink(None)
+    values = _values()
+    h = design.options.hover_height_m
+    assert PROFILE.stick_reference(design, CENTRED, values) == design_law_hold(design)
+    ref = PROFILE.stick_reference(design, Sticks(1.0, -0.5, 1.0, 0.0), values)
+    assert ref.target == PositionReference(1.0, -0.5, -(h + 2 * 0.5 * 0.5), 0.0)
+
+    def setpoint(mask: int, x: float, y: float, z: float, yaw: float = 0.0, frame: int = 1):
+        return mav.set_position_target_local_ned_encode(0, 1, 1, frame, mask, x, y, z,
+                                                        0, 0, 0, 0, 0, 0, yaw, 0)
+    got = PROFILE.offboard_reference(design, setpoint(3576 & ~1024, 0.5, -0.25, -1.5, 1.0), None, values)
+    assert got == QuadReference("position", PositionReference(0.5, -0.25, -1.5, 1.0))
+    assert PROFILE.offboard_reference(design, setpoint(3576, 0.5, -0.25, -1.5, 1.0), got,
+                                      values).target.yaw_rad == 1.0   # yaw ignored: kept
+    for bad in (setpoint(3576, math.nan, 0, -1), setpoint(3576, 0, 0, 2.0), setpoint(3576, 0, 0, -1, frame=8),
+                setpoint(3527, 0, 0, -1), setpoint(3576, 1e4, 0, -1)):
+        assert isinstance(PROFILE.offboard_reference(design, bad, None, values), str)
+    flying = design_law_hold(design)
+    est = _estimate_at(design, 0.4, 0.2, -1.2, 0.3)
+    land = PROFILE.hold_reference(design, est, flying)
+    assert land == QuadReference("land", PositionReference(0.4, 0.2, 0.0, 0.3))
+    hold = PROFILE.hold_reference(design, est, flying, PROFILE.mode(px4.MAIN_AUTO, px4.SUB_AUTO_LOITER))
+    assert hold == QuadReference("position", PositionReference(0.4, 0.2, -1.2, 0.3))
+
+
+def design_law_hold(design) -> QuadReference:
+    return QuadReference("position", PositionReference(0.0, 0.0, -design.options.hover_height_m))
+
+
+def _estimate_at(design, north: float, east: float, down: float, psi: float):
+    from controller.quad.estimator import QuadState
+    from observer.quad import DragEstimate, QuadEstimate, TiltEstimate
+    nav = QuadEstimate(north, east, down, 0, 0, 0, 0, 0, 0, 0, 0, psi, 0, 0, 0, (0, 0, 0), True)
+    return QuadState(nav, DragEstimate(0, 0, 0, 0), TiltEstimate(0, 0), 3.8, True)
+
+
+def test_the_commander_disarms_on_the_floor_without_force_and_refuses_attitude_modes(design):
+    now = [0.0]
+    said: list[str] = []
+    c = Commander(PROFILE, design, _values(), None, lambda _, t: said.append(t), lambda: now[0])
+    assert c.mode.name == "POSCTL" and c.armed
+    for main in (px4.MAIN_MANUAL, px4.MAIN_STABILIZED, px4.MAIN_ALTCTL):
+        assert c.set_mode(1, main, 0)[0] == px4.RESULT_DENIED
+    from controller.quad.law import MOTORS_OFF
+    air = _estimate_at(design, 0, 0, -1.0, 0)
+    c.on_snapshot(Snapshot(0.0, 5.0, 1250, True, air, design_law_hold(design), None, None, 0, 0, 0))
+    assert c.arm(False, False)[0] == px4.RESULT_TEMPORARILY_REJECTED   # in the air
+    floor = _estimate_at(design, 0, 0, -design.start.rest_height_m, 0)
+    c.on_snapshot(Snapshot(0.0, 9.0, 2250, True, floor, design_law_hold(design), MOTORS_OFF, None, 0, 0, 0))
+    assert c.arm(False, False) == (px4.RESULT_ACCEPTED, "Disarmed by external command: failsafe actuators")
+    assert c.arm(True, False)[0] == px4.RESULT_ACCEPTED
+
+
+def test_a_new_design_takes_over_without_a_jump_in_the_motors(quad, design):
+    """Closed loop in one process, hovering at a point off the take-off one: after 5 s a design
+    with slower roll and pitch loops takes over. Its first command is the one the flying design
+    had computed for that tick (the step is rounding), and it hovers on; a plain swap (the new
+    law's states from zero) jumps."""
+    from flightnode.harness import aiding_of
+    from sitl.world import World, WorldOptions
+    stack = quad.load_stack()
+    other = obtain_design(quad, stack, PROFILE.design_options(design.options, {**_values(), "ATT_RP_WN": 14.0}),
+                          compute_here=True)
+    assert PROFILE.check_design(other, "aided") is None
+    ref = QuadReference("position", PositionReference(0.3, -0.2, -1.0))
+
+    def fly(switch: str) -> tuple[np.ndarray, float]:
+        world = World(WorldOptions(airframe="quad", seed=3), quad)
+        ctl = stack.controller(design, "aided", "cascade")
+        ctl.set_reference(ref)
+        fixes, step = None, None
+        for k in range(250 * 7):
+            if k == 250 * 5:
+                before = np.array(ctl.command_ahead.actuators)
+                new = stack.controller(other, "aided", "cascade")
+                if switch == "bumpless":
+                    PROFILE.transfer(ctl, new)
+                else:   # the estimator carried on, the law from zero
+                    new.observer.carry_on_from(ctl.observer)
+                    new.carry_on_from(ctl, new.law.command(ctl.estimate, ctl.reference))
+                step = np.array(new.command_ahead.actuators) - before
+                ctl = new
+            accel, gyro = world.imu_sample()
+            sample = world.slow_sensors()
+            cmd = ctl.step(accel, gyro, None, aiding_of(world.time_usec, sample, fixes))
+            fixes = sample
+            world.apply(cmd.actuators)
+            world.advance()
+        t = world.plant.truth()
+        return step, math.hypot(t.north_m - 0.3, t.east_m + 0.2)
+
+    step, error_m = fly("bumpless")
+    naive, _ = fly("naive")
+    assert np.all(np.abs(step) < 1e-9), step          # duties
+    assert np.abs(naive).max() > 1e-3, naive
+    assert error_m < 0.05                              # 2 s after the switch it holds the point
+
+
+# --------------------------------------------------------------------- a quad SITL session
+
+def _position(gcs: Gcs, timeout_s: float = 5.0):
+    return gcs.wait("LOCAL_POSITION_NED", timeout_s)
+
+
+def _wait_position(gcs: Gcs, target: tuple[float, float, float], tolerance_m: float,
+                   timeout_s: float, stream=None):
+    """The first LOCAL_POSITION_NED within ``tolerance_m`` of ``target`` (``stream()`` called
+    between reads: a setpoint stream)."""
+    import time
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if stream is not None:
+            stream()
+        m = _position(gcs)
+        if math.dist((m.x, m.y, m.z), target) < tolerance_m:
+            return m
+    raise AssertionError(f"no LOCAL_POSITION_NED within {tolerance_m} m of {target} in {timeout_s:g} s")
+
+
+def test_a_ground_station_tunes_flies_offboard_and_lands_the_quad(tmp_path):
+    session = Session("--airframe", "quad", "--lockstep", "--duration", "100000", state=tmp_path / "state")
+    gcs = Gcs(session.port)
+    try:
+        hb = gcs.wait("HEARTBEAT", 60.0, lambda m: m.get_srcComponent() == 1)
+        assert (hb.type, hb.autopilot) == (mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_PX4)
+        assert hb.custom_mode == px4.custom_mode(px4.MAIN_POSCTL) and hb.base_mode & px4.MAV_MODE_FLAG_SAFETY_ARMED
+        params = gcs.params()
+        assert {"ATT_RP_WN", "ALT_KP", "POS_KP", "EST_MAH_KP", "COM_OF_LOSS_T"} <= set(params)
+        assert params["MAV_TYPE"].param_value != 0
+        # the take-off on its own: calibrated on the floor, then 1 m above the home point
+        _wait_position(gcs, (0.0, 0.0, -1.0), 0.1, 60.0)
+        sys_status = gcs.wait("SYS_STATUS", 5.0)
+        assert sys_status.onboard_control_sensors_present & px4.SENSOR_VISION_POSITION
+        battery = gcs.wait("BATTERY_STATUS", 5.0)
+        assert 3.0 < battery.voltages[0] * 1e-3 < 4.3 and battery.current_battery > 0   # measured
+        assert gcs.wait("EXTENDED_SYS_STATE", 5.0).landed_state == px4.LANDED_STATE_IN_AIR
+        assert gcs.command(px4.CMD_DO_SET_MODE, 1, px4.MAIN_STABILIZED, 0).result == px4.RESULT_DENIED
+        # an unstable altitude loop: designed, checked, refused, the old value echoed
+        _set(gcs, "ALT_KD", 0.0)
+        gcs.wait_text(r"design refused, the flying one kept: the altitude loop is not stable", 120.0)
+        echoes = [m.param_value for m in gcs.seen if m.get_type() == "PARAM_VALUE" and m.param_id == "ALT_KD"]
+        assert echoes[-2:] == [0.0, pytest.approx(0.49)]   # the value set, then the old one back
+        # slower roll and pitch loops, switched in flight without a jump in the motors
+        _set(gcs, "ATT_RP_WN", 15.0)
+        switched = gcs.wait_text(r"design switched at t=", 120.0)
+        step = [float(v) for v in re.search(r"actuator step (.*)$", switched).group(1).split(",")]
+        assert all(abs(v) < 1e-6 for v in step), switched
+        _wait_position(gcs, (0.0, 0.0, -1.0), 0.1, 10.0)
+        # OFFBOARD: a position setpoint stream first (as PX4 wants), then the mode
+        target = (0.5, -0.3, -1.5)
+
+        def stream() -> None:
+            gcs.send(gcs.mav.set_position_target_local_ned_encode(0, 1, 1, 1, 3576 | 1024, *target,
+                                                                  0, 0, 0, 0, 0, 0, 0, 0))
+        for _ in range(5):
+            stream()
+            gcs.collect(0.05)
+        assert gcs.command(px4.CMD_DO_SET_MODE, 1, px4.MAIN_OFFBOARD, 0).result == px4.RESULT_ACCEPTED
+        start_s = _position(gcs).time_boot_ms * 1e-3
+        there = _wait_position(gcs, target, 0.1, 60.0, stream)
+        assert there.time_boot_ms * 1e-3 - start_s < 8.0      # simulated seconds
+        assert gcs.wait("HEARTBEAT", 3.0).custom_mode == px4.custom_mode(px4.MAIN_OFFBOARD)
+        # the setpoints stop: it holds where it is and descends to the floor, motors cut
+        gcs.wait_text(r"Failsafe: offboard setpoints lost: holding north \+0\.5\d m, east -0\.3\d m "
+                      "and descending to land", 10.0)
+        gcs.wait("EXTENDED_SYS_STATE", 60.0, lambda m: m.landed_state == px4.LANDED_STATE_ON_GROUND)
+        floor = _position(gcs)
+        assert floor.z > -0.1 and math.hypot(floor.x - 0.5, floor.y + 0.3) < 0.15
+        assert gcs.wait("VFR_HUD", 3.0).throttle == 0
+        # on the floor it disarms without the force code; armed in Position it takes off again
+        assert gcs.command(px4.CMD_COMPONENT_ARM_DISARM, 0).result == px4.RESULT_ACCEPTED
+        assert not gcs.wait("HEARTBEAT", 3.0).base_mode & px4.MAV_MODE_FLAG_SAFETY_ARMED
+        assert gcs.command(px4.CMD_DO_SET_MODE, 1, px4.MAIN_POSCTL, 0).result == px4.RESULT_ACCEPTED
+        assert gcs.command(px4.CMD_COMPONENT_ARM_DISARM, 1).result == px4.RESULT_ACCEPTED
+        _wait_position(gcs, (0.0, 0.0, -1.0), 0.15, 60.0)
+    finally:
+        gcs.close()
+        out = session.close()
+    assert "POSCTL armed" in out and " N " in out, out[-2000:]
+
+
+def _set(gcs: Gcs, name: str, value: float) -> None:
+    gcs.send(gcs.mav.param_set_encode(1, 1, name.encode(), value, px4.PARAM_TYPE_REAL32))
