@@ -186,6 +186,9 @@ def test_a_ground_station_tunes_flies_offboard_and_lands_the_quad(tmp_path):
         hb = gcs.wait("HEARTBEAT", 60.0, lambda m: m.get_srcComponent() == 1)
         assert (hb.type, hb.autopilot) == (mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_PX4)
         assert hb.custom_mode == px4.custom_mode(px4.MAIN_POSCTL) and hb.base_mode & px4.MAV_MODE_FLAG_SAFETY_ARMED
+        assert gcs.command(px4.CMD_REQUEST_MESSAGE, px4.MSG_AUTOPILOT_VERSION).result == px4.RESULT_ACCEPTED
+        caps = next(m for m in gcs.seen if m.get_type() == "AUTOPILOT_VERSION").capabilities
+        assert caps & px4.CAP_SET_POSITION_TARGET_LOCAL_NED and not caps & px4.CAP_SET_ATTITUDE_TARGET
         params = gcs.params()
         assert {"ATT_RP_WN", "ALT_KP", "POS_KP", "EST_MAH_KP", "COM_OF_LOSS_T"} <= set(params)
         assert params["MAV_TYPE"].param_value != 0

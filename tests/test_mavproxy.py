@@ -136,3 +136,44 @@ def test_mavproxy_flies_the_vehicle(tmp_path: Path):
         out = session.close(30)
     assert "the scenario steps was cut short" in out, out
     print(text)
+
+
+@pytest.mark.skipif(MAVPROXY is None and not os.environ.get("CI"),
+                    reason="MAVProxy is not installed: pip install --no-deps mavproxy==1.8.75 pyserial")
+def test_mavproxy_sees_tunes_and_lands_the_quadrotor(tmp_path: Path):
+    """The quad as MAVProxy sees it: a PX4 quadrotor in Position, its parameters, a stick span
+    set, its local position, Land asked for, then disarmed on the floor without the force code."""
+    assert MAVPROXY is not None, "MAVProxy must be installed in CI (the README's test set-up)"
+    session = Session("--airframe", "quad", "--speed", "1", "--duration", "300",
+                      state=tmp_path / "state", send_to=True)
+    console = Console([sys.executable, "-u", MAVPROXY, f"--master=udp:127.0.0.1:{session.port}",
+                       "--no-state", "--cmd=set param_ftp 0"])
+    try:
+        console.expect(r"Detected vehicle 1:1", 60)
+        heartbeat = console.run("status HEARTBEAT", r"HEARTBEAT \{type : (\d+), autopilot : (\d+),.*custom_mode : (\d+)")
+        assert heartbeat.groups() == ("2", "12", str(3 << 16))            # a PX4 quadrotor in POSCTL
+        n = int(console.run("param fetch", r"Received (\d+) parameters", 30).group(1))
+        assert n == 30
+        assert float(console.run("param show ATT_RP_WN", r"ATT_RP_WN\s+([-+\d.eE]+)").group(1)) == 20.0
+        console.run("param set POS_STICK_XY 2.5", r"AP: POS_STICK_XY = 2.5")
+        for _ in range(60):   # the take-off: 1 m above the home point (NED: z -1)
+            z = float(console.run("status LOCAL_POSITION_NED", r"LOCAL_POSITION_NED \{.*z : ([-\d.eE]+),").group(1))
+            if abs(z + 1.0) < 0.1:
+                break
+            time.sleep(0.5)
+        assert abs(z + 1.0) < 0.1
+        console.run("disarm", r"AP: Disarming denied: in the air")
+        console.run("long DO_SET_MODE 1 4 6", r"Got COMMAND_ACK: DO_SET_MODE: ACCEPTED")
+        console.expect(r"LAND")
+        for _ in range(60):   # landed: EXTENDED_SYS_STATE on the ground
+            state = console.run("status EXTENDED_SYS_STATE", r"EXTENDED_SYS_STATE \{.*landed_state : (\d)")
+            if state.group(1) == "1":
+                break
+            time.sleep(0.5)
+        assert state.group(1) == "1"
+        console.run("disarm", r"Got COMMAND_ACK: COMPONENT_ARM_DISARM: ACCEPTED")
+        console.expect(r"DISARMED")
+    finally:
+        text = console.close()
+        (tmp_path / "mavproxy.txt").write_text(text)
+        session.close(30)

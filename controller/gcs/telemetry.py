@@ -63,11 +63,12 @@ warns for a PX4 older than 1.4.1); the program's own version is in middleware_sw
 MIDDLEWARE_SW_VERSION = (0 << 24) | (1 << 16) | (0 << 8) | px4.FIRMWARE_VERSION_TYPE_OFFICIAL
 """flightnode 0.1.0"""
 
-CAPABILITIES = (px4.CAP_MISSION_INT | px4.CAP_COMMAND_INT | px4.CAP_PARAM_ENCODE_BYTEWISE
-                | px4.CAP_SET_ATTITUDE_TARGET | px4.CAP_MAVLINK2)
-"""What the link does: missions and commands as *_INT, byte-wise parameters, offboard attitude
-setpoints, MAVLink 2. Not: FTP, fences or rally points (not answered, so not claimed), position
-setpoints (the wing's law takes none), flight termination."""
+CAPABILITIES = px4.CAP_MISSION_INT | px4.CAP_COMMAND_INT | px4.CAP_PARAM_ENCODE_BYTEWISE | px4.CAP_MAVLINK2
+"""What the link does: missions and commands as *_INT, byte-wise parameters, MAVLink 2, and
+(``SETPOINT_CAPABILITIES``) the offboard setpoints the airframe takes. Not: FTP, fences or rally
+points (not answered, so not claimed), flight termination."""
+SETPOINT_CAPABILITIES = {"SET_ATTITUDE_TARGET": px4.CAP_SET_ATTITUDE_TARGET,
+                         "SET_POSITION_TARGET_LOCAL_NED": px4.CAP_SET_POSITION_TARGET_LOCAL_NED}
 
 _UINT16_MAX = 0xFFFF
 
@@ -254,8 +255,11 @@ class Telemetry:
             0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0))
 
     def autopilot_version(self, commander: Any) -> bytes:
+        caps = CAPABILITIES
+        for kind in self.profile.offboard_messages:
+            caps |= SETPOINT_CAPABILITIES[kind]
         return self.pack(self.mav.autopilot_version_encode(
-            CAPABILITIES, FLIGHT_SW_VERSION, MIDDLEWARE_SW_VERSION, 0, 0, [0] * 8, [0] * 8, [0] * 8,
+            caps, FLIGHT_SW_VERSION, MIDDLEWARE_SW_VERSION, 0, 0, [0] * 8, [0] * 8, [0] * 8,
             0, 0, 0))
 
     def statustext(self, severity: int, text: str, text_id: int) -> list[bytes]:
