@@ -113,6 +113,34 @@ def test_the_commander_disarms_on_the_floor_without_force_and_refuses_attitude_m
     assert c.arm(True, False)[0] == px4.RESULT_ACCEPTED
 
 
+def test_sticks_and_ground_station_lost_hold_where_it_is_and_land(design):
+    """In Position: the sticks move the hover point; heard then silent, or every ground station
+    silent, the failsafe holds the estimated position and descends to land."""
+    now = [0.0]
+    said: list[str] = []
+    values = _values()
+    c = Commander(PROFILE, design, values, None, lambda _, t: said.append(t), lambda: now[0])
+    air = _estimate_at(design, 0.8, -0.4, -1.1, 0.0)
+    c.on_snapshot(Snapshot(0.0, 5.0, 1250, True, air, design_law_hold(design), None, None, 0, 0, 0))
+    c.on_sticks(Sticks(0.8, -0.4, 0.5, 0.0))
+    assert c.directive().reference.target == PositionReference(0.8, -0.4, -1.0, 0.0)
+    land = QuadReference("land", PositionReference(0.8, -0.4, 0.0, 0.0))
+    now[0] += 0.6   # COM_RC_LOSS_T 0.5 s
+    c.tick()
+    assert c.failsafe == "sticks lost" and c.directive().reference == land
+    assert said[-1] == ("Failsafe: sticks lost: holding north +0.80 m, east -0.40 m and "
+                        "descending to land")
+    c.on_sticks(CENTRED)
+    c.tick()
+    assert c.failsafe is None
+    c.on_gcs_heartbeat()
+    for _ in range(11):   # COM_DL_LOSS_T 10 s, the sticks still coming
+        now[0] += 1.0
+        c.on_sticks(CENTRED)
+        c.tick()
+    assert c.failsafe == "ground station lost" and c.directive().reference == land
+
+
 def test_a_new_design_takes_over_without_a_jump_in_the_motors(quad, design):
     """Closed loop in one process, hovering at a point off the take-off one: after 5 s a design
     with slower roll and pitch loops takes over. Its first command is the one the flying design
