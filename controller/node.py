@@ -50,6 +50,7 @@ from common.stop import Stop, ignore_stop_signals, raise_stop_on_signals, restor
 from controller.design_store import obtain_design, read_design
 from controller.flight_controller import Aiding
 from controller.gcs.bridge import POLL_S
+from controller.gcs.profile import KIND_STABILIZED
 from link.channels import encoder
 from link.codec import pack_hil_actuator_controls
 from link.contract import (
@@ -194,7 +195,8 @@ class FlightNode:
         # what the ground station has the node fly (controller.gcs.onboard sets them); without
         # one, always armed on the scenario's references or the law's level-flight reference
         self.system_id = NODE_SYSTEM_ID + options.instance   # to the ground station
-        self.mode = "AUTO.MISSION" if self.scenario is not None else "STABILIZED"
+        self.mode = "AUTO.MISSION" if self.scenario is not None else (
+            profile.mode_of_kind(KIND_STABILIZED).name if profile is not None else "STABILIZED")
         self.armed = True
         self.failsafe: str | None = None
         self._override: Callable[[Any], Any] | None = None   # the command instead of the law's
