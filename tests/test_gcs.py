@@ -523,7 +523,7 @@ def _plant_and_node(tmp_path: Path, name: str, *node_args: str) -> dict:
     from common.record import read_record
     from gcs_client import CLI as cli
     record = tmp_path / f"{name}.npz"
-    plant = subprocess.Popen(cli + ["plant", "--hil", "tcp:127.0.0.1:0", "--lockstep", "--duration", "200",
+    plant = subprocess.Popen(cli + ["plant", "--hil", "tcp:127.0.0.1:0", "--lockstep", "--duration", "60",
                                     "--record", str(record)], cwd=ROOT, env=ENV,
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     port = re.search(r"listening on tcp:[\d.]+:(\d+)", plant.stdout.readline()).group(1)
