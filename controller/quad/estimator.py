@@ -142,6 +142,7 @@ class QuadStateEstimator:
         self._cal, self._fix, self._heading_fix = other._cal, other._fix, other._heading_fix
         self._baro_sum, self._baro_n, self._baro_zero_m = other._baro_sum, other._baro_n, other._baro_zero_m
         self._mag_sum, self._mag_n = list(other._mag_sum), other._mag_n
+        self._gps_sum_m, self._gps_n, self._gps_origin_m = other._gps_sum_m, other._gps_n, other._gps_origin_m
         self._battery_v, self._last = other._battery_v, other._last
         if other._nav is not None:
             self._start()
