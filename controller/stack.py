@@ -222,3 +222,11 @@ class FlightStack(ABC):
 
     def comparison_text(self, summary: dict, markdown: bool = False) -> str:
         raise InputError("this airframe's stack has no comparison of laws")
+
+    # --- the ground station ---------------------------------------------------------------------
+    def gcs_profile(self, law: str | None = None) -> Any:
+        """The airframe's side of the ground-station link (a ``controller.gcs.profile.GcsProfile``:
+        its modes, parameters, sticks and failsafe; docs/gcs.md) for a flight of ``law`` (None:
+        the default), or None: then its node has no ground-station link (it says so) and flies
+        its command line's options."""
+        return None

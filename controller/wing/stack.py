@@ -276,5 +276,9 @@ class WingStack(FlightStack):
         from controller.wing.comparison import comparison_text
         return comparison_text(summary, markdown)
 
+    def gcs_profile(self, law: str | None = None) -> Any:
+        from controller.wing.gcs import PROFILE
+        return PROFILE
+
 
 STACK = WingStack()
