@@ -130,6 +130,15 @@ class JsbsimPlant:
     def thrust_scale(self, scale: float) -> None:
         raise PlantError(f"{type(self).__name__} has no thrust scale")
 
+    def set_motor_thrust_scale(self, motor: int, scale: float) -> None:
+        """Motor ``motor``'s (0-based, among the airframe's motors) thrust over its model's, from
+        now on (a fault: a damaged propeller, a failing motor)."""
+        raise PlantError(f"{type(self).__name__} has no motor {motor}")
+
+    def sag_battery(self, volts: float) -> None:
+        """The battery's voltage falls by ``volts`` from now on (a fault: a failing cell)."""
+        raise PlantError(f"{type(self).__name__} has no battery to sag")
+
     # --- stepping -------------------------------------------------------------------------------
     def advance(self, steps: int) -> None:
         """``steps`` physics steps under the held commands (one call, the hot path)."""

@@ -50,6 +50,7 @@ from link.mav import FrameParser, new_mavlink
 from link.transport import (
     DEFAULT_SPIN_S, HilConnection, HilServer, LinkTimeout, PeerClosed, SpinWait, parse_endpoint,
 )
+from sitl.faults import LinkFaults, check_link_faults
 from sitl.world import World, WorldOptions
 
 log = logging.getLogger(__name__)
@@ -84,6 +85,7 @@ class PlantOptions:
             raise ValueError(f"timeout must be a positive number of seconds, got {self.timeout_s}")
         if parse_endpoint(self.hil, any_port=True).scheme != "tcp":
             raise ValueError(f"the HIL link is TCP (lockstep), got {self.hil!r}")
+        check_link_faults(self.world.faults, free_running=self.speed is not None)
 
 
 @dataclass
@@ -140,6 +142,10 @@ class PlantProcess:
         self.last_good: tuple[float, ...] | None = None   # None until the first good command
         self.disarmed_ticks = 0
         self.max_lag_s = 0.0
+        link_faults = [f for f in options.world.faults if f.is_link]
+        self._link = (LinkFaults(tuple(link_faults), options.speed, options.world.seed)
+                      if link_faults else None)
+        self._out: Callable[[bytes], None] = lambda data: None   # the link's send, once connected
 
     def _say(self, text: str) -> None:
         if self.options.say is not None:
@@ -170,6 +176,7 @@ class PlantProcess:
                                         + tuple(f"cmd_{c.name}" for c in self.airframe.channels)
                                         + ("cmd_ok",))
                 self.conn = server.accept(opts.connect_timeout_s)
+                self._out = self.conn.send if self._link is None else self._faulty_send
             self.conn.wait_for(self.parser, lambda m: m.get_msgId() == MSG_ID_HEARTBEAT,
                                opts.connect_timeout_s, "HEARTBEAT from the flight node")
             self._say("flight node connected: flying " + (
@@ -231,6 +238,9 @@ class PlantProcess:
             record.write_record(opts.record, self._record_columns, self.rows, result.as_dict())
         return result
 
+    def _faulty_send(self, data: bytes) -> None:
+        self._link.send(self.conn, data, self._tick / self.options.world.imu_rate_hz, time.monotonic())
+
     def _send_goodbye(self) -> None:
         """Tell the node the run is over (HEARTBEAT, MAV_STATE_POWEROFF) before closing."""
         if self.conn is None:
@@ -267,15 +277,18 @@ class PlantProcess:
         """Send this tick's frames: HIL_SENSOR first (the node answers it at once), then GPS
         or truth, packed and sent while the node computes; the truth at this tick, or None on
         a tick that needs none (IMU only, no record)."""
-        w, conn, mav = self.world, self.conn, self.mav
+        w, send, mav = self.world, self._out, self.mav
         t_usec = w.time_usec
         accel, gyro = w.imu_sample()
+        imu_flags = IMU_ONLY
+        if w.faults is not None and w.imu_dropped():   # an IMU dropout: no IMU data in this frame
+            imu_flags, accel, gyro = 0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
         baro, mag = w.imu_companions()
         if baro is None and mag is None:
-            conn.send(pack_hil_sensor(mav, t_usec, accel[0], accel[1], accel[2], gyro[0], gyro[1],
-                                      gyro[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, IMU_ONLY, 0))
+            send(pack_hil_sensor(mav, t_usec, accel[0], accel[1], accel[2], gyro[0], gyro[1],
+                                 gyro[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, imu_flags, 0))
         else:
-            flags = IMU_ONLY
+            flags = imu_flags
             pressure = pressure_alt = temperature = 0.0
             if baro is not None:
                 pressure, pressure_alt, temperature = baro
@@ -284,9 +297,9 @@ class PlantProcess:
                 flags |= UPDATED_MAG
             else:
                 mag = (0.0, 0.0, 0.0)
-            conn.send(pack_hil_sensor(mav, t_usec, accel[0], accel[1], accel[2], gyro[0], gyro[1],
-                                      gyro[2], mag[0], mag[1], mag[2], pressure, 0.0, pressure_alt,
-                                      temperature, flags, 0))
+            send(pack_hil_sensor(mav, t_usec, accel[0], accel[1], accel[2], gyro[0], gyro[1],
+                                 gyro[2], mag[0], mag[1], mag[2], pressure, 0.0, pressure_alt,
+                                 temperature, flags, 0))
         fixes_due, truth_due = w.fixes_due(), w.truth_due()
         if not (fixes_due or truth_due):
             truth = w.plant.truth() if self._recording else None  # while the node computes
@@ -309,7 +322,7 @@ class PlantProcess:
                 (truth.v_north_mps, truth.v_east_mps, truth.v_down_mps),
                 truth.airspeed_mps, truth.airspeed_mps, truth.specific_force_mps2)
         if extra:
-            conn.send(extra)
+            send(extra)
         w.draw_imu_error()
         return truth
 
@@ -394,9 +407,14 @@ class PlantProcess:
         while w.tick < end_tick:
             truth = self._send_tick()
             target = wall0 + (w.tick + 1) * tick_wall_s
+            link = self._link
             while True:  # take commands until this tick's wall slot is over
                 now = time.monotonic()
-                for m in conn.poll(parser):
+                msgs = conn.poll(parser)
+                if link is not None:
+                    msgs = link.received(msgs, w.tick / self.options.world.imu_rate_hz, now)
+                    link.flush(conn, now)
+                for m in msgs:
                     if m.get_msgId() == MSG_ID_HIL_ACTUATOR_CONTROLS and m.time_usec <= w.time_usec:
                         last_heard = now
                         self._take(m)

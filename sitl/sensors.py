@@ -40,7 +40,11 @@ class ImuModel:
     """Specific force and body rates with white noise, turn-on bias and bias random walk."""
 
     def __init__(self, spec: ImuSpec, rate_hz: float, seed: int,
-                 accel_bias_mps2: np.ndarray | None = None) -> None:
+                 accel_bias_mps2: np.ndarray | None = None,
+                 accel_offset_mps2: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                 gyro_offset_radps: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+        """``accel_bias_mps2`` replaces the turn-on bias drawn from the seed; the offsets are
+        added to the biases (a worse calibration than the spec's), the seed's draws unchanged."""
         self.spec = spec
         self.dt_s = 1.0 / rate_hz
         self._rng = np.random.default_rng(seed)
@@ -50,6 +54,10 @@ class ImuModel:
         self.accel_bias = (self._rng.normal(0.0, spec.accel_turn_on_bias_mps2, 3)
                            if accel_bias_mps2 is None else np.asarray(accel_bias_mps2, float))
         self.gyro_bias = self._rng.normal(0.0, spec.gyro_turn_on_bias_radps, 3)
+        if any(accel_offset_mps2):
+            self.accel_bias = self.accel_bias + np.asarray(accel_offset_mps2, float)
+        if any(gyro_offset_radps):
+            self.gyro_bias = self.gyro_bias + np.asarray(gyro_offset_radps, float)
         self._walk_a = spec.accel_bias_walk_mps2_rts * math.sqrt(self.dt_s)
         self._walk_g = spec.gyro_bias_walk_radps_rts * math.sqrt(self.dt_s)
         self._refill()

@@ -29,7 +29,9 @@ from common.earth import (
     SEA_LEVEL_TEMPERATURE_K, local_ned_m,
 )
 from common.frames import attitude_quaternion
+from aircraft.perturbed import perturbed_params
 from link.hil import BatteryReading, GpsFix, MocapFix
+from sitl.faults import Fault, WorldFaults
 from sitl.sensors import ImuModel, ImuSpec
 
 
@@ -59,8 +61,10 @@ class SensorSpec:
 
 @dataclass(frozen=True)
 class WorldOptions:
-    """What the simulated world is: airframe, rates, atmosphere, sensors, initial state, and
-    the model errors of sensitivity studies."""
+    """What the simulated world is: airframe, rates, atmosphere, sensors, initial state, the
+    model errors of sensitivity and robustness studies (each changes the plant, never the
+    design: ``thrust_scale``, ``mass_scale``, ``inertia_scale``, ``actuator_lag_scale``, the IMU
+    bias offsets added to the seed's calibration residual) and ``faults`` (``sitl.faults``)."""
 
     airframe: str = "wing"
     airspeed_mps: float | None = None        # trim airspeed the flight starts at (fixed wing;
@@ -78,10 +82,16 @@ class WorldOptions:
     sensors: SensorSpec = field(default_factory=SensorSpec)
     thrust_scale: float = 1.0                # the plant's thrust over its propulsion model's
     accel_bias_mps2: tuple[float, float, float] | None = None   # None: drawn from the seed
+    accel_bias_offset_mps2: tuple[float, float, float] = (0.0, 0.0, 0.0)   # added to the drawn bias
+    gyro_bias_offset_radps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    mass_scale: float = 1.0                  # the plant's mass over its model's
+    inertia_scale: float = 1.0               # its moments of inertia over the model's
+    actuator_lag_scale: float = 1.0          # its servos' time constants and rotors' inertia
+    faults: tuple[Fault, ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("imu_rate_hz", "physics_rate_hz", "truth_rate_hz", "airspeed_mps",
-                     "thrust_scale"):
+                     "thrust_scale", "mass_scale", "inertia_scale", "actuator_lag_scale"):
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be a positive number, got {value}")
@@ -155,17 +165,23 @@ class World:
         self.options = options
         self.airframe = airframe or find_airframe(options.airframe)
         plant_class = self.airframe.load_plant()
-        if start is None:
+        if start is None:   # the nominal airframe's: a perturbed plant starts where its design does
             start = plant_class.start_point(self.airframe.params, options.airspeed_mps)
         self.start = start
-        self.plant = plant_class(self.airframe.params, dt_s=1.0 / options.physics_rate_hz)
+        params = perturbed_params(self.airframe.params, options.mass_scale, options.inertia_scale,
+                                  options.actuator_lag_scale)
+        self.plant = plant_class(params, dt_s=1.0 / options.physics_rate_hz)
         self.plant.start_flight(start, options.spec)
         self.plant.set_turbulence(options.turbulence, options.seed)
         if options.thrust_scale != 1.0:
             self.plant.thrust_scale = options.thrust_scale
         self.imu = ImuModel(options.imu, options.imu_rate_hz, options.seed,
                             None if options.accel_bias_mps2 is None
-                            else np.array(options.accel_bias_mps2))
+                            else np.array(options.accel_bias_mps2),
+                            options.accel_bias_offset_mps2, options.gyro_bias_offset_radps)
+        # None without faults: the fault-free tick pays one test
+        self.faults = (WorldFaults(options.faults, options.imu_rate_hz, self.airframe.channels)
+                       if any(not f.is_link for f in options.faults) else None)
         self._rng = np.random.default_rng([options.seed, 1])  # baro, mag, GPS: own stream
         self._mocap_rng = np.random.default_rng([options.seed, 2])
         self._battery_rng = np.random.default_rng([options.seed, 3])
@@ -203,8 +219,16 @@ class World:
         accel, gyro = self.plant.imu_truth()
         ea, eg = self._imu_error if self._imu_error is not None else self.draw_imu_error()
         self._imu_error = None
-        return ((accel[0] + ea[0], accel[1] + ea[1], accel[2] + ea[2]),
-                (gyro[0] + eg[0], gyro[1] + eg[1], gyro[2] + eg[2]))
+        sample = ((accel[0] + ea[0], accel[1] + ea[1], accel[2] + ea[2]),
+                  (gyro[0] + eg[0], gyro[1] + eg[1], gyro[2] + eg[2]))
+        if self.faults is not None:
+            return self.faults.imu(self.tick, *sample)
+        return sample
+
+    def imu_dropped(self) -> bool:
+        """Whether the IMU gives no sample at this tick (a dropout fault): the plant process sends
+        its HIL_SENSOR without the IMU's bits, the harness hands the controller nothing."""
+        return self.faults is not None and self.faults.dropped(self.tick)
 
     def draw_imu_error(self) -> tuple[list[float], list[float]]:
         """Draw the next IMU error (bias + noise, independent of the state) ahead of time:
@@ -324,7 +348,11 @@ class World:
         return SensorSample(baro, mag, *fixes)
 
     def apply(self, actuators: Sequence[float]) -> None:
-        """The actuator commands (physical units, channel order) for the coming tick."""
+        """The actuator commands (physical units, channel order) for the coming tick (as faulty
+        actuators follow them, with actuator faults)."""
+        if self.faults is not None:
+            actuators = self.faults.actuators(self.tick, tuple(actuators))
+            self.faults.apply_to_plant(self.tick, self.plant)
         self.plant.apply(actuators)
 
     def advance(self) -> None:

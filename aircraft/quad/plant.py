@@ -22,6 +22,7 @@ from aircraft.jsbsim_plant import JsbsimPlant, PlantError
 from aircraft.quad.linear import QuadStart
 from aircraft.quad.model import (
     BATTERY_CURRENT, BATTERY_SOC, BATTERY_VOLTAGE, CURRENT, DUTY, DUTY_CMD, OMEGA, THRUST, VOLTAGE,
+    motor_property,
 )
 from aircraft.quad.params import N_MOTORS, QuadParams
 from aircraft.quad.propulsion import PropulsionState
@@ -42,6 +43,7 @@ _TRUTH_PATHS = (
 _RHO = "atmosphere/rho-slugs_ft3"
 _PER_MOTOR = (DUTY, VOLTAGE, OMEGA, CURRENT, THRUST)
 _BATTERY = (BATTERY_VOLTAGE, BATTERY_CURRENT, BATTERY_SOC)
+_THRUST_SCALE = tuple(motor_property(n, "thrust-scale") for n in range(1, N_MOTORS + 1))
 
 
 def _wow(n: int) -> str:
@@ -112,7 +114,7 @@ class QuadPlant(JsbsimPlant):
         feet = range(len(params.feet))
         super().__init__(params.folder, params.name, params.mass_kg, dt_s,
                          _TRUTH_PATHS + (_RHO,) + DUTY_CMD + tuple(p for per in _PER_MOTOR for p in per)
-                         + _BATTERY + tuple(_wow(n) for n in feet))
+                         + _BATTERY + _THRUST_SCALE + tuple(_wow(n) for n in feet))
         self.params = params
         n = self.node
         self._duty_cmd = [n(p) for p in DUTY_CMD]
@@ -124,6 +126,7 @@ class QuadPlant(JsbsimPlant):
         self._motor_nodes = [[n(p) for p in per] for per in _PER_MOTOR]
         self._battery_nodes = [n(p) for p in _BATTERY]
         self._feet = [n(_wow(k)) for k in feet]
+        self._thrust_scale = [n(p) for p in _THRUST_SCALE]
 
     # --- the start --------------------------------------------------------------------------
     @classmethod
@@ -186,6 +189,38 @@ class QuadPlant(JsbsimPlant):
         self._duty_cmd[1].set_double_value(d1)
         self._duty_cmd[2].set_double_value(d2)
         self._duty_cmd[3].set_double_value(d3)
+
+    @property
+    def thrust_scale(self) -> float:
+        """The rotors' thrust over their model's, all four alike (a model-error knob)."""
+        return self._thrust_scale[0].get_double_value()
+
+    @thrust_scale.setter
+    def thrust_scale(self, scale: float) -> None:
+        for node in self._thrust_scale:
+            node.set_double_value(scale)
+
+    def set_motor_thrust_scale(self, motor: int, scale: float) -> None:
+        """Rotor ``motor`` (0-based, channel order): its thrust times ``scale`` from now on."""
+        if not 0 <= motor < N_MOTORS:
+            raise PlantError(f"the {self.params.name} has motors 1 to {N_MOTORS}, not {motor + 1}")
+        node = self._thrust_scale[motor]
+        node.set_double_value(node.get_double_value() * scale)
+
+    def sag_battery(self, volts: float) -> None:
+        """The cell's open-circuit voltage falls by ``volts``: its charge is set to where the
+        open-circuit voltage curve is that much lower (0 if it never is), and drains on from
+        there."""
+        p = self.params
+        soc = self._soc.get_double_value()
+        target = p.open_circuit_voltage_v(soc) - volts
+        low, high = 0.0, soc
+        if p.open_circuit_voltage_v(low) >= target:
+            high = 0.0
+        for _ in range(60):   # the curve rises with the charge: bisection
+            mid = 0.5 * (low + high)
+            low, high = (mid, high) if p.open_circuit_voltage_v(mid) < target else (low, mid)
+        self._soc.set_double_value(high)
 
     def battery_truth(self) -> tuple[float, float]:
         return self._battery_v.get_double_value(), self._battery_a.get_double_value()

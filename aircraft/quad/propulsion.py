@@ -110,8 +110,11 @@ def step_propulsion(
     air: AirInput,
     dt_s: float,
     params: QuadParams,
+    thrust_scale: Sequence[float] = (1.0, 1.0, 1.0, 1.0),
 ) -> tuple[PropulsionState, PropulsionOutput]:
-    """One physics step of the battery, the four motors and their rotors (channel order).
+    """One physics step of the battery, the four motors and their rotors (channel order);
+    ``thrust_scale``: each rotor's thrust over its model's (``propulsion.xml``'s
+    ``motorN/thrust-scale``).
 
     Returns the new state and what acts on the airframe over the next step (thrust and drag
     at each hub, yaw and gyroscopic moments), all from the new rotor speeds.
@@ -163,7 +166,7 @@ def step_propulsion(
         i1.append(i_new)
         volts.append(duty[n] * vt)
         reaction.append(-1.0 * p.spin_signs[n] * torque[n])
-        thrust.append(b * w * w)
+        thrust.append(b * w * w * thrust_scale[n])
         x, y, z = p.rotor_positions_m[n]
         hub_x = (air.u_mps + z * air.q_radps) + (-y) * air.r_radps
         hub_y = (air.v_mps + x * air.r_radps) + (-z) * air.p_radps

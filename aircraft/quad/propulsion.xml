@@ -39,15 +39,19 @@
   <property value="0.0"> propulsion/motor1/duty-cmd-norm </property>
   <property value="0.0"> propulsion/motor1/omega-radps </property>
   <property value="0.0"> propulsion/motor1/current-a </property>
+  <property value="1.0"> propulsion/motor1/thrust-scale </property>
   <property value="0.0"> propulsion/motor2/duty-cmd-norm </property>
   <property value="0.0"> propulsion/motor2/omega-radps </property>
   <property value="0.0"> propulsion/motor2/current-a </property>
+  <property value="1.0"> propulsion/motor2/thrust-scale </property>
   <property value="0.0"> propulsion/motor3/duty-cmd-norm </property>
   <property value="0.0"> propulsion/motor3/omega-radps </property>
   <property value="0.0"> propulsion/motor3/current-a </property>
+  <property value="1.0"> propulsion/motor3/thrust-scale </property>
   <property value="0.0"> propulsion/motor4/duty-cmd-norm </property>
   <property value="0.0"> propulsion/motor4/omega-radps </property>
   <property value="0.0"> propulsion/motor4/current-a </property>
+  <property value="1.0"> propulsion/motor4/thrust-scale </property>
 
   <channel name="quad-propulsion">
     <!-- What the rotors see, SI: air density, air-relative velocity of the CG and body rates -->
@@ -197,7 +201,7 @@
       <function> <product> <value> -1.0 </value> <property> propulsion/motor1/spin-sign </property> <property> propulsion/motor1/torque-nm </property> </product> </function>
     </fcs_function>
     <fcs_function name="propulsion/motor1/thrust-n">
-      <function> <product> <property> propulsion/rotor/thrust-factor-n_per_radps2 </property> <property> propulsion/motor1/omega-radps </property> <property> propulsion/motor1/omega-radps </property> </product> </function>
+      <function> <product> <property> propulsion/rotor/thrust-factor-n_per_radps2 </property> <property> propulsion/motor1/omega-radps </property> <property> propulsion/motor1/omega-radps </property> <property> propulsion/motor1/thrust-scale </property> </product> </function>
     </fcs_function>
     <fcs_function name="propulsion/motor1/drag-x-n">
       <function> <product> <value> -1.0 </value> <property> propulsion/rotor-drag-coeff-kg_per_rad </property> <property> propulsion/motor1/omega-radps </property> <sum> <property> propulsion/air/u-mps </property> <product> <value> -0.015876 </value> <property> velocities/q-aero-rad_sec </property> </product> <product> <value> -0.0441235 </value> <property> velocities/r-aero-rad_sec </property> </product> </sum> </product> </function>
@@ -233,7 +237,7 @@
       <function> <product> <value> -1.0 </value> <property> propulsion/motor2/spin-sign </property> <property> propulsion/motor2/torque-nm </property> </product> </function>
     </fcs_function>
     <fcs_function name="propulsion/motor2/thrust-n">
-      <function> <product> <property> propulsion/rotor/thrust-factor-n_per_radps2 </property> <property> propulsion/motor2/omega-radps </property> <property> propulsion/motor2/omega-radps </property> </product> </function>
+      <function> <product> <property> propulsion/rotor/thrust-factor-n_per_radps2 </property> <property> propulsion/motor2/omega-radps </property> <property> propulsion/motor2/omega-radps </property> <property> propulsion/motor2/thrust-scale </property> </product> </function>
     </fcs_function>
     <fcs_function name="propulsion/motor2/drag-x-n">
       <function> <product> <value> -1.0 </value> <property> propulsion/rotor-drag-coeff-kg_per_rad </property> <property> propulsion/motor2/omega-radps </property> <sum> <property> propulsion/air/u-mps </property> <product> <value> -0.015876 </value> <property> velocities/q-aero-rad_sec </property> </product> <product> <value> 0.0441235 </value> <property> velocities/r-aero-rad_sec </property> </product> </sum> </product> </function>
@@ -269,7 +273,7 @@
       <function> <product> <value> -1.0 </value> <property> propulsion/motor3/spin-sign </property> <property> propulsion/motor3/torque-nm </property> </product> </function>
     </fcs_function>
     <fcs_function name="propulsion/motor3/thrust-n">
-      <function> <product> <property> propulsion/rotor/thrust-factor-n_per_radps2 </property> <property> propulsion/motor3/omega-radps </property> <property> propulsion/motor3/omega-radps </property> </product> </function>
+      <function> <product> <property> propulsion/rotor/thrust-factor-n_per_radps2 </property> <property> propulsion/motor3/omega-radps </property> <property> propulsion/motor3/omega-radps </property> <property> propulsion/motor3/thrust-scale </property> </product> </function>
     </fcs_function>
     <fcs_function name="propulsion/motor3/drag-x-n">
       <function> <product> <value> -1.0 </value> <property> propulsion/rotor-drag-coeff-kg_per_rad </property> <property> propulsion/motor3/omega-radps </property> <sum> <property> propulsion/air/u-mps </property> <product> <value> -0.015876 </value> <property> velocities/q-aero-rad_sec </property> </product> <product> <value> 0.0441235 </value> <property> velocities/r-aero-rad_sec </property> </product> </sum> </product> </function>
@@ -305,7 +309,7 @@
       <function> <product> <value> -1.0 </value> <property> propulsion/motor4/spin-sign </property> <property> propulsion/motor4/torque-nm </property> </product> </function>
     </fcs_function>
     <fcs_function name="propulsion/motor4/thrust-n">
-      <function> <product> <property> propulsion/rotor/thrust-factor-n_per_radps2 </property> <property> propulsion/motor4/omega-radps </property> <property> propulsion/motor4/omega-radps </property> </product> </function>
+      <function> <product> <property> propulsion/rotor/thrust-factor-n_per_radps2 </property> <property> propulsion/motor4/omega-radps </property> <property> propulsion/motor4/omega-radps </property> <property> propulsion/motor4/thrust-scale </property> </product> </function>
     </fcs_function>
     <fcs_function name="propulsion/motor4/drag-x-n">
       <function> <product> <value> -1.0 </value> <property> propulsion/rotor-drag-coeff-kg_per_rad </property> <property> propulsion/motor4/omega-radps </property> <sum> <property> propulsion/air/u-mps </property> <product> <value> -0.015876 </value> <property> velocities/q-aero-rad_sec </property> </product> <product> <value> -0.0441235 </value> <property> velocities/r-aero-rad_sec </property> </product> </sum> </product> </function>

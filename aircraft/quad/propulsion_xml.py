@@ -157,7 +157,7 @@ def _motor_step(n: int, pos: tuple[float, float, float]) -> list[str]:
         fn(m(n, "voltage-v"), op("product", duty, P(VT))),
         fn(m(n, "reaction-torque-nm"), op("product", V(-1.0), P(qp.spin_property(n)), P(m(n, "torque-nm")))),
         # from here on omega-radps is the new speed
-        fn(m(n, "thrust-n"), op("product", P(B), w, w)),
+        fn(m(n, "thrust-n"), op("product", P(B), w, w, P(m(n, "thrust-scale")))),
         fn(m(n, "drag-x-n"), op("product", V(-1.0), P(qp.P_DRAG), w,
                                 op("sum", P(U), op("product", V(z), P(QA)), op("product", V(-y), P(RA))))),
         fn(m(n, "drag-y-n"), op("product", V(-1.0), P(qp.P_DRAG), w,
@@ -214,7 +214,9 @@ def render(params: QuadParams) -> str:
     for n in range(1, N_MOTORS + 1):
         inputs += [f'  <property value="0.0"> {m(n, "duty-cmd-norm")} </property>',
                    f'  <property value="0.0"> {m(n, "omega-radps")} </property>',
-                   f'  <property value="0.0"> {m(n, "current-a")} </property>']
+                   f'  <property value="0.0"> {m(n, "current-a")} </property>',
+                   # a study's or a fault's: the rotor's thrust over its model's (1: the model)
+                   f'  <property value="1.0"> {m(n, "thrust-scale")} </property>']
     body: list[str] = []
     body += [
         fn(RHO, op("product", P("atmosphere/rho-slugs_ft3"), V(RHO_SI_PER_SLUGFT3)),

@@ -116,6 +116,7 @@ class WingPlant(JsbsimPlant):
             n("propulsion/thrust-held"), n("propulsion/held-thrust-n"), n("propulsion/held-torque-nm"))
         self._held_thrust: tuple[float, float] | None = None
         self._battery_voltage_v = params.battery_voltage_v
+        self._supply_ratio = 1.0    # the battery's voltage over its nominal one (a sag fault)
         # The truth, read each tick by the plant process: cached nodes, in TruthSample's order.
         self._truth_nodes = [n(path) for path in _TRUTH_PATHS] + [self._voltage, self._omega, self._thrust]
 
@@ -164,6 +165,19 @@ class WingPlant(JsbsimPlant):
     @thrust_scale.setter
     def thrust_scale(self, scale: float) -> None:
         self._thrust_scale.set_double_value(scale)
+
+    def set_motor_thrust_scale(self, motor: int, scale: float) -> None:
+        """The one motor's thrust over the table's, on top of the propeller's ``thrust_scale``."""
+        if motor != 0:
+            raise PlantError(f"the wing has one motor, not a motor {motor + 1}")
+        self.thrust_scale = self.thrust_scale * scale
+
+    def sag_battery(self, volts: float) -> None:
+        """The battery gives ``volts`` less: the ESC's duty (the command over the nominal
+        voltage) now drives the motor with that fraction of the lower voltage."""
+        nominal = self.params.battery_voltage_v
+        self._battery_voltage_v = max(0.0, self._battery_voltage_v - volts)
+        self._supply_ratio = self._battery_voltage_v / nominal
 
     def _hold(self, held: tuple[float, float] | None) -> None:
         """Thrust and torque fixed at ``held`` with the rotor frozen, or the rotor's (None)."""
@@ -245,6 +259,8 @@ class WingPlant(JsbsimPlant):
         elevator, aileron = elevator_aileron(left, right)
         self._elev.set_double_value(elevator)
         self._ail.set_double_value(aileron)
+        if self._supply_ratio != 1.0:   # a sagging battery: the same duty, less voltage
+            voltage *= self._supply_ratio
         self._voltage.set_double_value(min(max(voltage, 0.0), self._battery_voltage_v))
 
     def step(self) -> None:
