@@ -24,6 +24,7 @@ import math
 from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
 
+from controller.health import FAILSAFE, NO_REACTION, USE, FlightEvent, ImuHealth, Verdict
 from link.hil import BatteryReading, GpsFix, MocapFix
 
 log = logging.getLogger(__name__)
@@ -100,23 +101,69 @@ class FlightController:
         self._warm_up_ticks = warm_up_ticks
         self._ticks = 0
         self._hold_command = law.hold_command()
+        # the checks of controller.health, attached by the driver (``supervise``)
+        self.events: list[FlightEvent] = []
+        self.failsafe: str | None = None
+        self._health: ImuHealth | None = None
+        self._monitor: Any = None
+        self._override: Any = None
+        self._t_s = 0.0
 
+    def supervise(self, health: ImuHealth | None, monitor: Any = None) -> None:
+        """Check each sample with ``health`` and each estimate with the airframe's ``monitor``
+        (``monitor.check(t_s, estimate, command, reference) -> controller.health.Reaction``)
+        from now on; their events go to ``events``."""
+        self._health = health
+        if health is not None:
+            health.events = self.events
+        self._monitor = monitor
+
+    def _fail_safe(self, why: str) -> Any:
+        """From now on the law's hold command, the estimator left (``controller.health``)."""
+        self.failsafe = why
+        self.rejected_samples += 1
+        self._pending = None
+        self._ahead = None
+        self.last_command = self._hold_command
+        return self._hold_command
+
+    def _refuse(self, verdict: Verdict) -> Any:
+        if verdict.action == FAILSAFE:
+            return self._fail_safe(verdict.why)
+        self.rejected_samples += 1
+        if self.last_command is None:
+            raise ValueError(f"first IMU sample is not usable ({verdict.why})")
+        self._pending = None
+        return self.last_command
+
+    def missed_sample(self, t_s: float | None = None) -> Any:
+        """No IMU sample this period (the HIL_SENSOR carried none): the last command is held, or
+        the failsafe's when the IMU has been lost for too long; None before any command."""
+        if self.failsafe is not None:
+            return self.last_command
+        self._pending = None
+        if self._health is not None:
+            self._t_s = t_s = self._health.time_s(t_s)
+            if self._health.missing(t_s).action == FAILSAFE:
+                return self._fail_safe("IMU lost")
+        return self.last_command
     @property
     def engaged(self) -> bool:
         """False during the estimator's warm-up, when the hold command is flown."""
         return self._ticks >= self._warm_up_ticks
 
     def set_reference(self, ref: Any) -> None:
-        self.reference = ref
+        self.reference = ref if self._override is None else self._override
 
     def step(self, accel_mps2: Sequence[float], gyro_radps: Sequence[float],
-             next_reference: Any = None, aiding: Aiding | None = None) -> Any:
+             next_reference: Any = None, aiding: Aiding | None = None, t_s: float | None = None) -> Any:
         """Command for the coming period from the estimate, then the estimator's update."""
-        cmd = self.command(accel_mps2, gyro_radps)
+        cmd = self.command(accel_mps2, gyro_radps, t_s)
         self.update(next_reference, aiding)
         return cmd
 
-    def command(self, accel_mps2: Sequence[float], gyro_radps: Sequence[float]) -> Any:
+    def command(self, accel_mps2: Sequence[float], gyro_radps: Sequence[float],
+                t_s: float | None = None) -> Any:
         """The law's command for the coming period, from the estimate of the previous update.
 
         The law needs the estimate and the reference, not this sample, so :meth:`update`
@@ -126,11 +173,19 @@ class FlightController:
         non-finite value is not used: the last command is kept (and counted), so that one
         corrupt sample cannot poison the estimator's state.
         """
+        if self.failsafe is not None:
+            return self.last_command
         a0, a1, a2 = accel_mps2
         g0, g1, g2 = gyro_radps
+        health = self._health
+        if health is not None:   # controller.health's checks (the finite one among them)
+            self._t_s = t_s = health.time_s(t_s)
+            verdict = health.check(t_s, (a0, a1, a2, g0, g1, g2))
+            if verdict.action is not USE:
+                return self._refuse(verdict)
         # one test for the six: a NaN or an infinity makes the sum non-finite (so would values
         # near 1e308, no measurement either)
-        if not math.isfinite(a0 + a1 + a2 + g0 + g1 + g2):
+        elif not math.isfinite(a0 + a1 + a2 + g0 + g1 + g2):
             self.rejected_samples += 1
             if self.last_command is None:
                 raise ValueError("first IMU sample is not finite")
@@ -161,8 +216,29 @@ class FlightController:
         why = self._divergence(estimate)
         if why is not None:
             raise FloatingPointError(f"observer diverged ({why})")
+        if self._override is not None:
+            next_reference = self._override
         ref = self.reference if next_reference is None else next_reference
+        if self._monitor is not None and self.engaged:
+            reaction = self._monitor.check(self._t_s, estimate, cmd, ref)
+            if reaction is not NO_REACTION:
+                self._react(reaction)
+                if self.failsafe is not None:
+                    return
+                if self._override is not None:
+                    ref = self.reference = self._override
         # the law's states over the period just measured, then the next command (during the
         # warm-up the law has given no command, so it has nothing to advance)
         ahead = self.law.advance_and_command(estimate, ref) if self.engaged else self._hold_command
         self._ahead = (ref, ahead)
+
+    def _react(self, reaction: Any) -> None:
+        """An airframe monitor's reaction: its events, a reference to fly from now on, or the
+        failsafe."""
+        for e in reaction.events:
+            self.events.append(e)
+            log.warning("t = %.3f s: %s", e.t_s, e.text)
+        if reaction.failsafe is not None:
+            self._fail_safe(reaction.failsafe)
+        elif reaction.reference is not None:
+            self._override = reaction.reference

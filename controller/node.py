@@ -141,7 +141,7 @@ class FlightNode:
         observer = options.observer or stack.estimators[0]
         self.observer_kind = observer
         self.law = law
-        self.controller = stack.controller(design, observer, law)
+        self.controller = stack.supervised(stack.controller(design, observer, law), design)
         self.shadow = None
         self.rows: list[tuple] | None = None
         self._pending: tuple | None = None
@@ -153,6 +153,7 @@ class FlightNode:
         self._sensors = stack.sensors
         self._fixes: list[Any] = [None, None, None]     # GPS, mocap, battery since the last sample
         self._sensor_usec = 0                           # the last HIL_SENSOR's time
+        self._answered_usec = -1                        # the last HIL_SENSOR answered
         self._schedule = stack.schedule(design, self.scenario) if self.scenario is not None else None
         self._to_wire = encoder(airframe.wire_channels)
         self._failsafe = airframe.failsafe
@@ -213,7 +214,9 @@ class FlightNode:
     def _write_record(self, code: int, reason: str) -> None:
         meta = {"exit_code": code, "reason": reason, "observer": self.observer_kind, "law": self.law,
                 "shadow": self.shadow.kind if self.shadow else None, "scenario": self.options.scenario,
-                "samples": self.samples, "rejected_samples": self.controller.rejected_samples}
+                "samples": self.samples, "rejected_samples": self.controller.rejected_samples,
+                "events": [e.as_dict() for e in self.controller.events],
+                "failsafe": self.controller.failsafe}
         try:
             record.write_record(self.options.record, self.stack.node_record_columns,
                                 self.rows or [], meta)
@@ -325,14 +328,16 @@ class FlightNode:
         if m.fields_updated & (UPDATED_ACCEL | UPDATED_GYRO) == UPDATED_ACCEL | UPDATED_GYRO:
             rejected = ctl.rejected_samples
             try:
-                cmd = ctl.command((m.xacc, m.yacc, m.zacc), (m.xgyro, m.ygyro, m.zgyro))
+                cmd = ctl.command((m.xacc, m.yacc, m.zacc), (m.xgyro, m.ygyro, m.zgyro), t_s)
                 used = ctl.rejected_samples == rejected
             except ValueError:  # a non-finite first sample: nothing to hold yet
                 cmd = None
-        else:  # no new IMU data in this frame: hold the last command
-            cmd = ctl.last_command
-        if recording:  # recorded once the command is on its way (off the lockstep path)
+        else:  # no new IMU data in this frame (a dropout): hold the last command
+            cmd = ctl.missed_sample(t_s)
+        # a repeated (or late) sample is answered, not recorded again: the record is one row a tick
+        if recording and t_usec > self._answered_usec:  # recorded once the command is on its way
             self._pending = (m, est, engaged, cmd, used)
+        self._answered_usec = max(self._answered_usec, t_usec)
         self.samples += 1
         c = self._controls
         if cmd is None:

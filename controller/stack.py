@@ -52,7 +52,10 @@ class FlightStack(ABC):
     * ``sweeps``: scenarios that are series of in-process flights, name -> description;
     * ``sensors``: what besides the IMU its estimators read (a subset of
       ``controller.flight_controller.AIDING_SENSORS``; empty: the IMU alone, and no aiding is
-      sampled, decoded or passed).
+      sampled, decoded or passed);
+    * ``envelope_claims``: the beginnings of the names of its claims that say the aircraft
+      stayed in its envelope (a flight that fails others but holds these and ends in the
+      documented failsafe survived its fault).
     """
 
     estimators: tuple[str, ...] = ()
@@ -64,6 +67,7 @@ class FlightStack(ABC):
     node_record_columns: tuple[str, ...] = ()
     sweeps: Mapping[str, str] = MappingProxyType({})
     sensors: frozenset[str] = frozenset()
+    envelope_claims: tuple[str, ...] = ("completed and finite",)
 
     # --- design ---------------------------------------------------------------------------------
     @abstractmethod
@@ -137,6 +141,18 @@ class FlightStack(ABC):
         if chosen not in self.laws:
             raise InputError(f"law {chosen!r}: one of {', '.join(self.laws)}")
         return chosen
+
+    def monitor(self, design: Any) -> Any:
+        """The airframe's monitor of its own flight (``controller.health``: what its estimates
+        and commands show of a fault, and the reaction), or None."""
+        return None
+
+    def supervised(self, controller: FlightController, design: Any) -> FlightController:
+        """``controller`` with the IMU's checks and the airframe's monitor attached
+        (``controller.health``), as both drivers fly it."""
+        from controller.health import ImuHealth
+        controller.supervise(ImuHealth(self.imu_rate_hz(design)), self.monitor(design))
+        return controller
 
     @abstractmethod
     def telemetry(self, estimate: Any) -> Telemetry:

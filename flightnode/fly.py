@@ -16,7 +16,7 @@ import sys
 from typing import Any
 
 from common.errors import InputError
-from flightnode.args import position_of
+from flightnode.args import design_with, plant_errors, position_of
 from link.contract import EXIT_FAILED, EXIT_LINK_FAILURE, EXIT_OK, EXIT_USAGE
 
 
@@ -38,10 +38,9 @@ def cmd_fly(args: argparse.Namespace) -> int:
     scenario = scenarios.get(args.scenario)
     law = stack.law_for(scenario, args.law)
     position = position_of(airframe, scenario, args.position)
-    design = obtain_design(airframe, stack, stack.design_options(method=args.design,
-                                                                 airspeed_mps=args.airspeed,
-                                                                 position=position),
-                           compute_here=True)
+    options = design_with(stack.design_options(method=args.design, airspeed_mps=args.airspeed,
+                                               position=position), dict(args.design_option))
+    design = obtain_design(airframe, stack, options, compute_here=True)
     if args.scenario in stack.sweeps:
         return _cmd_sweep(args, airframe, stack, design)
 
@@ -50,14 +49,20 @@ def cmd_fly(args: argparse.Namespace) -> int:
             print(f"\r  flying {scenario.name}: {t:5.1f} / {total:.0f} s", end="", file=sys.stderr, flush=True)
 
     from flightnode.harness import RunOptions, fly_inprocess
-    options = RunOptions(observer=args.observer, seed=args.seed, law=law, position_source=position)
+    from sitl.faults import FaultError, check_link_faults
+    options = RunOptions(observer=args.observer, seed=args.seed, law=law, position_source=position,
+                         wind_ned_mps=args.wind, turbulence=args.turbulence, **plant_errors(args))
+    try:
+        check_link_faults(options.faults, free_running=args.speed is not None and not args.in_process)
+    except FaultError as exc:
+        raise InputError(str(exc)) from None
     if args.in_process:
         log = fly_inprocess(airframe, design, scenario, options, progress=progress)
     else:
         from flightnode.mavlink_fly import FlyError, MavlinkOptions, fly_mavlink
         try:
-            log = fly_mavlink(airframe, design, scenario, options, MavlinkOptions(tlog=args.log),
-                              progress=progress)
+            log = fly_mavlink(airframe, design, scenario, options,
+                              MavlinkOptions(tlog=args.log, speed=args.speed), progress=progress)
         except FlyError as exc:
             if not args.json:
                 print(file=sys.stderr)
@@ -68,6 +73,9 @@ def cmd_fly(args: argparse.Namespace) -> int:
     report = stack.evaluate(log, design)
     report["design"] = stack.design_label(design)
     report["transport"] = "in-process" if args.in_process else "mavlink"
+    if log.events or log.failsafe:   # what the node detected (controller.health): none, no keys
+        report["events"] = log.events
+        report["failsafe"] = log.failsafe
     if args.csv:
         log.write_csv(args.csv)
     if args.plot:
@@ -104,7 +112,8 @@ def _cmd_sweep(args: argparse.Namespace, airframe: Any, stack: Any, design: Any)
 
 
 def add_fly(sub: argparse._SubParsersAction) -> None:
-    from flightnode.args import add_airframe, add_position
+    from aircraft.scenario import TURBULENCE_LEVELS
+    from flightnode.args import add_airframe, add_design_options, add_plant_errors, add_position, vector3
     p = sub.add_parser("fly", help="fly a scenario in closed loop and check its claims")
     add_airframe(p)
     add_position(p)
@@ -127,4 +136,13 @@ def add_fly(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--csv", metavar="FILE.csv")
     p.add_argument("--log", metavar="FILE.tlog",
                    help="record every MAVLink message both ways (MAVLink path only)")
+    p.add_argument("--speed", type=float, default=None, metavar="FACTOR",
+                   help="MAVLink path: the plant free-running at FACTOR x real time instead of lockstep "
+                        "(what link faults need)")
+    p.add_argument("--wind", type=vector3, default=None, metavar="N,E,D",
+                   help="steady wind, m/s NED, instead of the scenario's")
+    p.add_argument("--turbulence", choices=TURBULENCE_LEVELS, default=None,
+                   help="Dryden turbulence instead of the scenario's")
+    add_design_options(p)
+    add_plant_errors(p)
     p.set_defaults(func=cmd_fly)

@@ -18,7 +18,7 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -26,6 +26,7 @@ import numpy as np
 from aircraft.registry import AirframeDescription
 from aircraft.scenario import Scenario
 from controller.flight_controller import Aiding
+from sitl.faults import Fault
 from sitl.sensors import ImuSpec
 from sitl.world import SensorSample, World, WorldOptions
 
@@ -34,7 +35,8 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class RunOptions:
-    """What varies between runs of one scenario."""
+    """What varies between runs of one scenario. The model errors change the plant only (the
+    design stays the nominal one); ``faults`` are ``sitl.faults``'s."""
 
     observer: str | None = None      # the estimator kind; None: the stack's default
     seed: int = 0
@@ -44,6 +46,23 @@ class RunOptions:
     physics_rate_hz: float = 1000.0
     law: str | None = None           # None: the scenario's, else the stack's default
     position_source: str | None = None   # None: the design's, else the scenario's, else the airframe's
+    wind_ned_mps: tuple[float, float, float] | None = None   # None: the scenario's
+    turbulence: str | None = None    # None: the scenario's
+    accel_bias_offset_mps2: tuple[float, float, float] = (0.0, 0.0, 0.0)   # added to the seed's
+    gyro_bias_offset_radps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    mass_scale: float = 1.0
+    inertia_scale: float = 1.0
+    actuator_lag_scale: float = 1.0
+    faults: tuple[Fault, ...] = ()
+
+    def plant_errors(self) -> dict[str, Any]:
+        """The WorldOptions fields of the plant's errors and faults."""
+        return {name: getattr(self, name) for name in PLANT_ERRORS}
+
+
+PLANT_ERRORS = ("thrust_scale", "accel_bias_offset_mps2", "gyro_bias_offset_radps", "mass_scale",
+                "inertia_scale", "actuator_lag_scale", "faults")
+"""The RunOptions that are the world's model errors and faults (``sitl.world.WorldOptions``)."""
 
 
 @dataclass
@@ -58,6 +77,8 @@ class FlightLog:
     wall_time_s: float
     imu_rate_hz: float
     law: str | None = None
+    events: list[dict] = field(default_factory=list)   # controller.health's, as dicts
+    failsafe: str | None = None                         # why the failsafe engaged, if it did
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.columns[name]
@@ -85,11 +106,12 @@ def world_options(airframe: AirframeDescription, stack: Any, design: Any, scenar
     """The world of a run: the scenario's, at the design's IMU rate and with ``world_choices``."""
     w = scenario.world
     return WorldOptions(airframe=airframe.name, imu_rate_hz=stack.imu_rate_hz(design),
-                        physics_rate_hz=options.physics_rate_hz, wind_ned_mps=w.wind_ned_mps,
-                        turbulence=w.turbulence, seed=options.seed,
-                        initial_deviation=w.initial_deviation, altitude_m=w.altitude_m,
-                        imu=options.imu, thrust_scale=options.thrust_scale,
-                        accel_bias_mps2=options.accel_bias_mps2,
+                        physics_rate_hz=options.physics_rate_hz,
+                        wind_ned_mps=w.wind_ned_mps if options.wind_ned_mps is None else options.wind_ned_mps,
+                        turbulence=w.turbulence if options.turbulence is None else options.turbulence,
+                        seed=options.seed, initial_deviation=w.initial_deviation,
+                        altitude_m=w.altitude_m, imu=options.imu,
+                        accel_bias_mps2=options.accel_bias_mps2, **options.plant_errors(),
                         **world_choices(stack, design, scenario, options))
 
 
@@ -115,7 +137,7 @@ def fly_inprocess(airframe: AirframeDescription, design: Any, scenario: Scenario
     plant = world.plant
     observer = options.observer or stack.estimators[0]
     law = stack.law_for(scenario, options.law)
-    fc = stack.controller(design, observer, law)
+    fc = stack.supervised(stack.controller(design, observer, law), design)
     shadow = stack.shadow(design, observer)   # may be None: the stack's log_row then gets None
     schedule = stack.schedule(design, scenario)
     log_row = stack.log_row
@@ -140,12 +162,18 @@ def fly_inprocess(airframe: AirframeDescription, design: Any, scenario: Scenario
         sh = shadow.estimate() if shadow is not None else None
         try:
             next_ref = schedule((k + 1) / imu_rate)
-            cmd = fc.step(accel, gyro, next_ref, aiding)
+            rejected = fc.rejected_samples
+            if world.faults is not None and world.imu_dropped():   # no sample: as the node
+                cmd = fc.missed_sample(t)
+                cmd = cmd if cmd is not None else fc.law.hold_command()
+            else:
+                cmd = fc.step(accel, gyro, next_ref, aiding, t)
+            used = fc.rejected_samples == rejected
         except FloatingPointError as exc:
             rows = rows[:k]
             log.warning("the flight controller failed at t = %.2f s: %s", t, exc)
             break
-        if shadow is not None:
+        if shadow is not None and used:   # on the samples the flying one used, as the node's
             shadow.update(accel, gyro, cmd, t, aiding)
         rows[k] = log_row(t, ref, truth, est, sh, cmd, accel, gyro)
         world.apply(cmd.actuators)
@@ -160,4 +188,5 @@ def fly_inprocess(airframe: AirframeDescription, design: Any, scenario: Scenario
     columns = {c: rows[:, i] for i, c in enumerate(stack.log_columns)}
     return FlightLog(columns=columns, scenario=scenario, observer=observer,
                      shadow=shadow.kind if shadow is not None else "none",
-                     sim_time_s=len(rows) / imu_rate, wall_time_s=wall, imu_rate_hz=imu_rate, law=law)
+                     sim_time_s=len(rows) / imu_rate, wall_time_s=wall, imu_rate_hz=imu_rate, law=law,
+                     events=[e.as_dict() for e in fc.events], failsafe=fc.failsafe)

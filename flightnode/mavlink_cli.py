@@ -14,7 +14,10 @@ from typing import Any
 
 from aircraft.scenario import TURBULENCE_LEVELS
 from common.errors import InputError
-from flightnode.args import add_airframe, add_position, position_of, positive_float, positive_int
+from flightnode.args import (
+    add_airframe, add_plant_errors, add_position, plant_errors, plant_errors_of_json, position_of,
+    positive_float, positive_int,
+)
 from link.contract import EXIT_USAGE
 
 
@@ -100,6 +103,9 @@ def _add_world(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", default=None,
                    help="scenario whose initial state and atmosphere the plant applies")
     p.add_argument("--record", default=None, metavar="FILE", help="truth per tick to FILE (.npz or .csv)")
+    add_plant_errors(p)
+    # what a parent process (``fly``) hands over exactly: WorldOptions' errors and faults as JSON
+    p.add_argument("--plant-errors-json", default=None, help=argparse.SUPPRESS)
 
 
 def _world_options(args: argparse.Namespace):
@@ -113,7 +119,9 @@ def _world_options(args: argparse.Namespace):
                         physics_rate_hz=args.physics_rate, wind_ned_mps=wind, turbulence=turb,
                         seed=args.seed, initial_deviation=world.initial_deviation if world else (),
                         altitude_m=world.altitude_m if world else None,
-                        position_source=position_of(find_airframe(args.airframe), sc, args.position))
+                        position_source=position_of(find_airframe(args.airframe), sc, args.position),
+                        **(plant_errors(args) if args.plant_errors_json is None
+                           else plant_errors_of_json(args.plant_errors_json)))
 
 
 def _say(text: str, stream=sys.stdout) -> None:

@@ -33,7 +33,9 @@ from aircraft.registry import AirframeDescription, find_airframe
 from aircraft.scenario import Scenario
 from common.record import read_record
 from controller.design_store import write_design
+from flightnode.args import plant_errors_json
 from flightnode.harness import FlightLog, RunOptions, world_choices
+from sitl.faults import check_link_faults
 from sitl.session import Child
 
 log = logging.getLogger(__name__)
@@ -54,6 +56,7 @@ class MavlinkOptions:
     stop_grace_s: float = 5.0
     min_realtime_factor: float = 0.5   # the whole run is abandoned below this pace
     record_dir: str | None = None      # keep the two records there (default: a temporary dir)
+    speed: float | None = None         # None: lockstep; else free-running at this x real time
 
 
 WORLD_FLAGS = {"airspeed_mps": "--airspeed", "position_source": "--position"}
@@ -82,7 +85,7 @@ def _check_supported(airframe: AirframeDescription, scenario: Scenario, options:
     if airframe.load_scenarios().get(scenario.name) != scenario:
         raise ValueError(f"scenario {scenario.name!r} is not one of the {airframe.name}'s named scenarios")
     default = RunOptions()
-    for name in ("imu", "accel_bias_mps2", "thrust_scale"):
+    for name in ("imu", "accel_bias_mps2"):
         if getattr(options, name) != getattr(default, name):
             raise ValueError(f"RunOptions.{name} is not supported over MAVLink (in-process only)")
 
@@ -92,6 +95,7 @@ def fly_mavlink(airframe: AirframeDescription, design: Any, scenario: Scenario,
                 progress: Callable[[float, float], None] | None = None) -> FlightLog:
     """Fly ``scenario`` with a plant and a flight node process; the merged log of every tick."""
     _check_supported(airframe, scenario, options)
+    check_link_faults(options.faults, free_running=mav.speed is not None)
     with tempfile.TemporaryDirectory(prefix="flightnode-fly-") as tmp:
         where = Path(mav.record_dir) if mav.record_dir else Path(tmp)
         where.mkdir(parents=True, exist_ok=True)
@@ -101,16 +105,23 @@ def fly_mavlink(airframe: AirframeDescription, design: Any, scenario: Scenario,
         write_design(design_file, airframe, airframe.load_stack(), design)
         _run_children(airframe, design, design_file, scenario, options, mav, plant_record,
                       node_record, progress)
-        return merge_records(str(plant_record), str(node_record), airframe, design, scenario)
+        return merge_records(str(plant_record), str(node_record), airframe, design, scenario,
+                             free_running=mav.speed is not None)
 
 
 def _run_children(airframe: AirframeDescription, design: Any, design_file: Path, scenario: Scenario,
                   options: RunOptions, mav: MavlinkOptions, plant_record: Path, node_record: Path,
                   progress: Callable[[float, float], None] | None) -> None:
     stack = airframe.load_stack()
+    errors = options.plant_errors()
+    changed = {k: v for k, v in errors.items() if v != getattr(RunOptions(), k)}
+    world = [*(("--wind", ",".join(map(repr, options.wind_ned_mps))) if options.wind_ned_mps is not None else ()),
+             *(("--turbulence", options.turbulence) if options.turbulence is not None else ()),
+             *(("--plant-errors-json", plant_errors_json(changed)) if changed else ())]
+    pace = ["--lockstep"] if mav.speed is None else ["--speed", repr(mav.speed)]
     plant_argv = _argv("plant", "--airframe", airframe.name,
-                       *world_flags(world_choices(stack, design, scenario, options)),
-                       "--hil", "tcp:127.0.0.1:0", "--lockstep", "--scenario", scenario.name,
+                       *world_flags(world_choices(stack, design, scenario, options)), *world,
+                       "--hil", "tcp:127.0.0.1:0", *pace, "--scenario", scenario.name,
                        "--duration", repr(scenario.duration_s), "--seed", options.seed,
                        "--imu-rate", repr(stack.imu_rate_hz(design)),
                        "--physics-rate", repr(options.physics_rate_hz),
@@ -133,8 +144,9 @@ def _run_children(airframe: AirframeDescription, design: Any, design_file: Path,
                           "--connect-timeout", repr(mav.start_timeout_s),
                           *(("--log", mav.tlog) if mav.tlog else ()))
         node = Child("node", node_argv, out)
-        deadline = (time.monotonic() + mav.start_timeout_s
-                    + scenario.duration_s / mav.min_realtime_factor + 2 * mav.timeout_s)
+        pace_s = scenario.duration_s / (mav.min_realtime_factor if mav.speed is None
+                                        else min(mav.speed, 1.0) * mav.min_realtime_factor)
+        deadline = time.monotonic() + mav.start_timeout_s + pace_s + 2 * mav.timeout_s
         shown = None
         while plant.alive() or node.alive():
             if time.monotonic() > deadline:
@@ -168,9 +180,11 @@ def _raise_terminated(signum: int, _frame: object) -> None:
 
 
 def merge_records(plant_path: str, node_path: str, airframe: AirframeDescription, design: Any,
-                  scenario: Scenario) -> FlightLog:
+                  scenario: Scenario, free_running: bool = False) -> FlightLog:
     """One FlightLog row per tick both records hold, from the plant's truth and the node's
-    estimates (matched on the tick of ``time_usec``)."""
+    estimates (matched on the tick of ``time_usec``). Free-running, the node may not have
+    answered every tick (a lost message, a late one): such a tick takes the node's row of the
+    last tick it answered before it, as the plant applied that tick's command."""
     stack = airframe.load_stack()
     truth, plant_meta = read_record(plant_path)
     est, node_meta = read_record(node_path)
@@ -183,6 +197,11 @@ def merge_records(plant_path: str, node_path: str, airframe: AirframeDescription
         raise FlyError("the records are not one row per consecutive tick")
     idx = np.searchsorted(node_ticks, ticks)
     missing = (idx >= len(node_ticks)) | (node_ticks[np.minimum(idx, len(node_ticks) - 1)] != ticks)
+    if free_running and missing.any() and len(node_ticks):
+        idx = np.maximum(np.searchsorted(node_ticks, ticks, side="right") - 1, 0)
+        missing = ticks < node_ticks[0]
+        log.info("free-running: the node answered %d of the plant's %d ticks",
+                 len(ticks) - int((node_ticks[idx] != ticks).sum()), len(ticks))
     if missing.any():
         raise FlyError(f"the node's record lacks {int(missing.sum())} of the plant's {len(ticks)} "
                        f"ticks (first at t = {ticks[missing][0] / rate:.3f} s)")
@@ -198,4 +217,5 @@ def merge_records(plant_path: str, node_path: str, airframe: AirframeDescription
     return FlightLog(columns=columns, scenario=scenario, observer=node_meta["observer"],
                      shadow=node_meta["shadow"], sim_time_s=len(ticks) / rate,
                      wall_time_s=float(plant_meta["wall_time_s"]), imu_rate_hz=rate,
-                     law=node_meta.get("law"))
+                     law=node_meta.get("law"), events=list(node_meta.get("events") or []),
+                     failsafe=node_meta.get("failsafe"))

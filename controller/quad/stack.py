@@ -116,6 +116,7 @@ class QuadStack(FlightStack):
         "r": "r_radps"})
     node_record_columns = NODE_RECORD_COLUMNS
     sensors = AIDING_SENSORS
+    envelope_claims = ("completed and finite", "never below the floor")
 
     # --- design ---------------------------------------------------------------------------------
     def design_options(self, method: str | None = None, airspeed_mps: float | None = None,
@@ -189,6 +190,10 @@ class QuadStack(FlightStack):
         return FlightController(QuadStateEstimator(design, estimator or self.estimators[0], law),
                                 QuadFlightLaw(design, law), design.options.calibration_samples,
                                 divergence)
+
+    def monitor(self, design: QuadDesign) -> Any:
+        from controller.quad.health import QuadMonitor
+        return QuadMonitor(design)
 
     def telemetry(self, e: QuadState) -> Telemetry:
         """Attitude, heading and rates; for the airspeed the estimated speed (over the ground:

@@ -87,6 +87,8 @@ class WingStack(FlightStack):
     node_record_columns = NODE_RECORD_COLUMNS
     sweeps = MappingProxyType({"sensitivity": "the airspeed probe's error against an accelerometer "
                                               "bias and a propeller-model error (in process)"})
+    envelope_claims = ("completed and finite", "alpha stays below the stall", "airspeed stays above",
+                       "stays above the ground")
 
     # --- design ---------------------------------------------------------------------------------
     def design_options(self, method: str | None = None, airspeed_mps: float | None = None,
@@ -141,6 +143,10 @@ class WingStack(FlightStack):
         return FlightController(design_observer(design, estimator or self.estimators[0]),
                                 UPhiGammaLaw(design, integral=integral),
                                 acquisition_updates(design), divergence)
+
+    def monitor(self, design: Design) -> Any:
+        from controller.wing.health import WingMonitor
+        return WingMonitor(design)
 
     def telemetry(self, e: Any) -> Telemetry:
         """The observer's attitude and rates and its airspeed û; no heading (the observer has
