@@ -1,4 +1,4 @@
-"""The ``flightnode`` command line: trim, design, fly, plant, node, sitl, bench.
+"""The ``flightnode`` command line: trim, design, fly, campaign, plant, node, sitl, bench.
 
 Every user error (unknown airframe or scenario, malformed parameter, infeasible flight condition,
 bad option, a design file that does not match) ends in one line naming the cause and exit code
@@ -17,6 +17,7 @@ from pathlib import Path
 
 from common.errors import InputError
 from flightnode.args import add_airframe, add_position
+from flightnode.campaign.cli import add_campaign
 from flightnode.fly import add_fly
 from flightnode.mavlink_cli import add_subcommands
 from link.contract import EXIT_USAGE
@@ -86,6 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_design)
     add_fly(sub)
+    add_campaign(sub)
     add_subcommands(sub)
     return parser
 

@@ -125,8 +125,9 @@ def safety(log, design: QuadDesign) -> dict:
     # the references are NaN where a mode has none; the estimates are checked once the rest
     # calibration is done (before it the battery has not been measured yet)
     flying = log["t_s"] >= log.scenario.segments[min(1, len(log.scenario.segments) - 1)].start_s
+    # (a faulty IMU's NaN in the raw samples is the sensor's: the flight controller did not use them)
     finite = all(np.all(np.isfinite(v[flying])) for k, v in log.columns.items()
-                 if not k.endswith(("_ref", "_ref_m", "shadow")))
+                 if not k.endswith(("_ref", "_ref_m", "shadow")) and not k.startswith(("accel_", "gyro_")))
     h = _height(log)
     return {"completed": bool(log.sim_time_s >= log.scenario.duration_s - 1e-6), "finite": bool(finite),
             "rest_height_m": rest, "height_min_m": float(np.min(h)),

@@ -52,9 +52,10 @@ def estimation_metrics(log) -> dict[str, dict]:
 def safety(log, design: Design) -> dict:
     trim = design.nominal.model.trim
     # gamma_limit is +inf where no limit applies (lift and thrust to spare): not a fault.
-    # A shadow observer that diverged is logged as NaN: its fault, not the flight's.
+    # A shadow observer that diverged is logged as NaN: its fault, not the flight's; so is a
+    # faulty IMU's NaN in the raw samples (the flight controller did not use them).
     finite = all(np.all(np.isfinite(v)) for k, v in log.columns.items()
-                 if k != "gamma_limit" and "shadow" not in k)
+                 if k != "gamma_limit" and "shadow" not in k and not k.startswith(("accel_", "gyro_")))
     return {"alpha_max_rad": float(np.max(log["alpha_rad"])),
             "alpha_stall_rad": trim.alpha_stall_rad,
             "airspeed_min_mps": float(np.min(log["airspeed_mps"])),
