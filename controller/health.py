@@ -103,7 +103,7 @@ class ImuHealth:
     def _unusable(self, t_s: float, why: str) -> Verdict:
         self.counts["rejected"] += 1
         if self._last_good_t is not None and t_s - self._last_good_t >= self._lost_s - 1e-9:
-            self._event(t_s, CRITICAL, f"IMU lost {t_s - self._last_good_t:.2f}s: failsafe")
+            self._event(t_s, CRITICAL, f"IMU lost {t_s - self._last_good_t:.2f}s: failsafe", once="imu lost")
             return Verdict(FAILSAFE, "IMU lost")
         return Verdict(REJECT, why)
 

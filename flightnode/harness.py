@@ -175,7 +175,7 @@ def fly_inprocess(airframe: AirframeDescription, design: Any, scenario: Scenario
             break
         if shadow is not None and used:   # on the samples the flying one used, as the node's
             shadow.update(accel, gyro, cmd, t, aiding)
-        rows[k] = log_row(t, ref, truth, est, sh, cmd, accel, gyro)
+        rows[k] = log_row(t, fc.reference, truth, est, sh, cmd, accel, gyro)   # the flown one
         world.apply(cmd.actuators)
         world.advance()
         if not math.isfinite(truth.airspeed_mps):

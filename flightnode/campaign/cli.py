@@ -83,9 +83,15 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     if table is None:
         print(f"flightnode campaign: no rows in {out}", file=sys.stderr)
         return EXIT_OK
-    wanted = {r.key for r in runs}
     import pyarrow as pa
-    mine = table.filter(pa.array([k in wanted for k in table["key"].to_pylist()]))
+    if args.summary:   # every row of this campaign on disk, whatever code version flew it
+        mine = table.filter(pa.array([c == campaign.name for c in table["campaign"].to_pylist()]))
+        versions = sorted(set(mine["code_version"].to_pylist()) - {None})
+        if versions != [version]:
+            print(f"rows of code version(s) {', '.join(versions)} (this code: {version})", file=sys.stderr)
+    else:
+        wanted = {r.key for r in runs}
+        mine = table.filter(pa.array([k in wanted for k in table["key"].to_pylist()]))
     s = summ.summarize(campaign, mine)
     text = summ.text(s, total=len(runs))
     print(text)

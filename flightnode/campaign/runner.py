@@ -33,12 +33,20 @@ SOURCE_PACKAGES = ("aircraft", "common", "controller", "observer", "sitl", "link
 
 @functools.lru_cache(maxsize=1)   # the sources do not change under a running process
 def code_version() -> str:
-    """The package version and a hash of every source and data file the flights depend on."""
+    """The package version and a hash of every source and data file a flight depends on: the
+    packages' sources (the campaign machinery's own aside: it does not change a flight) and the
+    airframes' data files."""
     import hashlib
     from importlib.metadata import PackageNotFoundError, version
+    import aircraft
+    campaign = Path(__file__).resolve().parent
+    files = [p for p in source_files(SOURCE_PACKAGES) if campaign not in p.parents]
+    files += sorted(p for p in Path(aircraft.__file__).resolve().parent.rglob("*")
+                    if p.suffix in (".xml", ".csv") and "__pycache__" not in p.parts)
     digest = hashlib.sha256()
-    for path in source_files(SOURCE_PACKAGES):
-        digest.update(str(path.name).encode() + path.read_bytes())
+    root = Path(aircraft.__file__).resolve().parent.parent
+    for path in files:
+        digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes())
     try:
         v = version("flightnode")
     except PackageNotFoundError:
