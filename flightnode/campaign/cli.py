@@ -68,7 +68,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
                                  workers=args.workers)
         try:
             outcome = run_campaign(campaign, runs, out, options, stall_s=args.stall,
-                                   retry_errors=args.retry_errors)
+                                   retry_errors=args.retry_errors, flush_rows=args.flush_rows)
         except KeyboardInterrupt:
             print(f"flightnode campaign: stopped; the rows so far are in {out}: the same command "
                   "goes on with what is missing", file=sys.stderr)
@@ -124,4 +124,6 @@ def add_campaign(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--stall", type=positive_float, default=None, metavar="S",
                    help="stop when no run has finished for S seconds (default max(120, 10 x the "
                         "longest run so far))")
+    # rows per part file at most (tests: every row on disk at once)
+    p.add_argument("--flush-rows", type=positive_int, default=20, help=argparse.SUPPRESS)
     p.set_defaults(func=cmd_campaign)

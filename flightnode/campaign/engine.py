@@ -67,6 +67,11 @@ def open_client(options: ClusterOptions) -> Iterator[Any]:
     import dask
     from distributed import Client, LocalCluster
     dask.config.set({"distributed.comm.timeouts.connect": f"{options.connect_timeout_s:g}s"})
+    # distributed sets its loggers to INFO: a connection, a worker, each said over the progress line
+    if not log.isEnabledFor(logging.INFO):
+        for name in ("distributed", "distributed.scheduler", "distributed.core", "distributed.nanny",
+                     "distributed.worker", "distributed.client"):
+            logging.getLogger(name).setLevel(logging.WARNING)
     if options.scheduler or options.scheduler_file:
         try:
             client = (Client(options.scheduler, timeout=options.connect_timeout_s) if options.scheduler
