@@ -19,7 +19,7 @@ EXIT_INTERRUPTED = 3
 log = logging.getLogger(__name__)
 
 
-def _designs(campaign, runs) -> None:
+def make_designs(campaign, runs) -> None:
     """Every design the runs fly, made (or found in the cache) before the cluster starts: a
     design option the airframe refuses is said now, and workers on this machine find them made."""
     import json as _json
@@ -59,7 +59,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     from flightnode.campaign.store import Store
     if not args.summary:
         from flightnode.campaign.engine import ClusterOptions, run_campaign
-        _designs(campaign, runs)
+        make_designs(campaign, runs)
         out.mkdir(parents=True, exist_ok=True)
         (out / "campaign.json").write_text(json.dumps(
             {"file": campaign.path, "name": campaign.name, "code_version": version, "runs": len(runs),

@@ -130,7 +130,7 @@ class Progress:
         self.every_s = 0.5 if self.tty else every_s
         self._t0 = time.monotonic()
         self._session = 0
-        self._rate: float | None = None   # runs per second, an average over the last ~50 runs
+        self._gap_s: float | None = None   # seconds between runs, an average over the last ~50
         self._last_run = self._t0
         self._shown = 0.0
 
@@ -145,16 +145,17 @@ class Progress:
         else:
             self.failed += 1
         if self._session >= 2:
-            # the first results of a cluster come in a burst: an EWMA of the gaps steadies it
-            instant = 1.0 / max(now - self._last_run, 1e-3)
-            self._rate = instant if self._rate is None else self._rate + (instant - self._rate) / 50.0
-            self._rate = max(self._rate, self._session / (now - self._t0)) if self._session < 10 else self._rate
+            # an average of the gaps, not of their inverses: results come in bursts (two workers
+            # finishing together), and a near-zero gap must not read as a huge rate
+            gap = now - self._last_run
+            self._gap_s = gap if self._gap_s is None else self._gap_s + (gap - self._gap_s) / min(self._session - 1, 50)
         self._last_run = now
         self.show()
 
     def line(self) -> str:
         elapsed = time.monotonic() - self._t0
-        rate = self._rate if self._rate is not None else (self._session / elapsed if elapsed > 0 and self._session else 0.0)
+        rate = (1.0 / self._gap_s if self._gap_s else
+                (self._session / elapsed if elapsed > 0 and self._session else 0.0))
         left = self.total - self.done
         eta = f"{left / rate:.0f} s left" if rate > 0 and left else ("done" if not left else "-")
         return (f"{self.done}/{self.total} runs  {self.passed} passed  {self.failed} failed  "
