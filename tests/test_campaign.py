@@ -235,31 +235,37 @@ def test_a_worker_killed_and_the_scheduler_lost_mid_campaign_lose_no_run(tmp_pat
 
 @pytest.fixture(scope="module")
 def local_campaign(tmp_path_factory):
-    """A campaign on a local cluster (one worker), stopped by Ctrl-C after two rows, then started
-    again: (campaign file, out dir, the two runs' stderr)."""
+    """A campaign on a local cluster (one worker), stopped by SIGTERM after one row, started again
+    and stopped by Ctrl-C after three, then started a third time: (campaign file, out dir, the keys
+    after each stop, the stopped runs' logs, the last run)."""
     tmp = tmp_path_factory.mktemp("local")
     file = _write(tmp, LEVEL + 'seeds = [0, 1, 2]\n[sweep]\nfault = ["", "imu-nan:accel.x@0+0.1"]\n'
                   '[sample]\nthrust_error = { uniform = [-0.05, 0.05] }\n')
     out = tmp / "out"
-    first = _popen(_campaign(file, out, "--workers", "1", "--all-artifacts"), tmp / "first.log")
-    try:
-        _until("two rows on disk", lambda: len(Store(out).keys()) >= 2, 300, first)
-        first.send_signal(signal.SIGINT)   # the client alone, as the terminal's would with the workers
-        assert first.wait(timeout=120) == 130
-    finally:
-        _stop([first])
-    stopped = set(Store(out).keys())
+    stops, logs = [], []
+    for k, (sig, rows, rc) in enumerate(((signal.SIGTERM, 1, 143), (signal.SIGINT, 3, 130))):
+        proc = _popen(_campaign(file, out, "--workers", "1", "--all-artifacts"), tmp / f"stop{k}.log")
+        try:
+            _until(f"{rows} row(s) on disk", lambda: len(Store(out).keys()) >= rows, 300, proc)
+            proc.send_signal(sig)   # the client alone, as a terminal's Ctrl-C would with the workers
+            assert proc.wait(timeout=120) == rc
+        finally:
+            _stop([proc])
+        stops.append(set(Store(out).keys()))
+        logs.append((tmp / f"stop{k}.log").read_text())
     again = subprocess.run(_campaign(file, out, "--workers", "1", "--all-artifacts"), cwd=ROOT, env=ENV,
                            capture_output=True, text=True, timeout=600)
     assert again.returncode == 0, again.stderr[-3000:]
-    return file, out, stopped, (tmp / "first.log").read_text(), again
+    return file, out, stops, logs, again
 
 
-def test_stopped_by_ctrl_c_it_goes_on_with_what_is_missing(local_campaign):
-    file, out, stopped, first_log, again = local_campaign
-    assert 2 <= len(stopped) < 6 and "stopped; the rows so far are in" in first_log
-    assert "Traceback" not in first_log   # the workers ignore the Ctrl-C; the client stops them
-    assert f"{len(stopped)} of 6 runs already had their row" in again.stderr
+def test_stopped_by_sigterm_or_ctrl_c_it_goes_on_with_what_is_missing(local_campaign):
+    file, out, stops, logs, again = local_campaign
+    assert 1 <= len(stops[0]) < len(stops[1]) < 6 and stops[0] < stops[1]
+    for log in logs:
+        assert "stopped; the rows so far are in" in log
+        assert "Traceback" not in log   # the workers ignore the Ctrl-C; the client stops them
+    assert f"{len(stops[1])} of 6 runs already had their row" in again.stderr
     table = Store(out).table()
     assert table.num_rows == 6 and set(table["key"].to_pylist()) == {r.key for r in load_campaign(file).runs(code_version())}
     assert "6/6 runs" in again.stderr   # the progress line
@@ -293,3 +299,48 @@ def test_the_replay_command_flies_a_row_again(local_campaign):
         for k in WALL_CLOCK_KEYS:
             report.pop(k)
     assert got == want
+
+
+def test_over_mavlink_a_failed_run_keeps_its_csv_and_tlog(tmp_path):
+    """The two-process driver on a local cluster: the run with a 0.1 m/s^2 accelerometer bias fails
+    its steady-error claim and keeps its CSV and tlog; the passing run keeps none (the default)."""
+    file = _write(tmp_path, 'airframe = "wing"\nscenarios = ["level"]\ndriver = "mavlink"\nseeds = [0]\n'
+                  '[sweep]\naccel_bias_x_mps2 = [0.0, 0.1]\n')
+    out = tmp_path / "out"
+    done = subprocess.run(_campaign(file, out, "--workers", "1"), cwd=ROOT, env=ENV, capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    rows = {r["accel_bias_x_mps2"]: r for r in Store(out).table().to_pylist()}
+    assert rows[0.0]["passed"] and rows[0.0]["artifacts"] is None and rows[0.0]["error"] is None
+    bad = rows[0.1]
+    assert not bad["passed"] and bad["survived"] and json.loads(bad["report_json"])["transport"] == "mavlink"
+    kept = bad["artifacts"].split(";")
+    assert [Path(k).suffixes[-2:] for k in kept] == [[".csv", ".gz"], [".tlog", ".gz"]]
+    import gzip
+    csv = gzip.decompress((out / kept[0]).read_bytes()).decode().splitlines()
+    assert csv[0].startswith("t_s,") and len(csv) == 1 + 20 * 250
+    (tmp_path / "run.tlog").write_bytes(gzip.decompress((out / kept[1]).read_bytes()))
+    from pymavlink import mavutil
+    tlog = mavutil.mavlink_connection(str(tmp_path / "run.tlog"))
+    types = set()
+    while (m := tlog.recv_match()) is not None:
+        types.add(m.get_type())
+    assert {"HIL_SENSOR", "HIL_ACTUATOR_CONTROLS"} <= types   # the link's messages, both ways
+    assert "pass_rate.png" in done.stdout and (out / "pass_rate.png").stat().st_size > 1000
+
+
+def test_the_progress_line_counts_and_rates(monkeypatch):
+    """Done over total (rows already on disk counted), passed, failed, errors; the rate from the
+    gaps between runs, bursts included (two workers finishing at once)."""
+    import io
+
+    from flightnode.campaign import engine
+    now = [100.0]
+    monkeypatch.setattr(engine.time, "monotonic", lambda: now[0])
+    stream = io.StringIO()
+    p = engine.Progress(total=10, done=2, stream=stream, every_s=0.0)
+    for gap, row in ((3.0, {"passed": True}), (0.0, {"passed": False}), (6.0, {"error": "X"}),
+                     (0.0, {"passed": True})):
+        now[0] += gap
+        p.add(row)
+    assert p.line() == "6/10 runs  2 passed  1 failed  1 errors  30/min  8 s left"

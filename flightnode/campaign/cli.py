@@ -2,7 +2,8 @@
 
 Exit codes: 0 every run has its row (whatever the flights' verdicts: they are the data), 2 a bad
 campaign file or cluster (one line naming the cause), 3 stopped before the end (the scheduler
-lost or stuck: started again, the campaign runs only what is missing), 130 Ctrl-C (likewise).
+lost or stuck: started again, the campaign runs only what is missing), 130 Ctrl-C, 143 SIGTERM
+(likewise: a campaign started in the background, where SIGINT is ignored, stops on ``kill``).
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import signal
 import sys
 from pathlib import Path
 
@@ -17,6 +19,14 @@ from link.contract import EXIT_OK
 
 EXIT_INTERRUPTED = 3
 log = logging.getLogger(__name__)
+
+
+class Terminated(Exception):
+    """SIGTERM: stop as for Ctrl-C (the rows in hand flushed, the local cluster closed)."""
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise Terminated()
 
 
 def make_designs(campaign, runs) -> None:
@@ -66,13 +76,16 @@ def cmd_campaign(args: argparse.Namespace) -> int:
              "description": campaign.description}, indent=1))
         options = ClusterOptions(scheduler=args.scheduler, scheduler_file=args.scheduler_file,
                                  workers=args.workers)
+        previous = signal.signal(signal.SIGTERM, _terminate)
         try:
             outcome = run_campaign(campaign, runs, out, options, stall_s=args.stall,
                                    retry_errors=args.retry_errors, flush_rows=args.flush_rows)
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, Terminated) as exc:
             print(f"flightnode campaign: stopped; the rows so far are in {out}: the same command "
                   "goes on with what is missing", file=sys.stderr)
-            return 130
+            return 143 if isinstance(exc, Terminated) else 130
+        finally:
+            signal.signal(signal.SIGTERM, previous)
         if outcome.skipped:
             print(f"{outcome.skipped} of {outcome.total} runs already had their row in {out}", file=sys.stderr)
         if outcome.interrupted:

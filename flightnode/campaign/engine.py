@@ -18,7 +18,8 @@ What is never lost, and how (Dask executes a task at least once; a run has exact
   flushed and the campaign stops (exit 3); started again it runs only the keys without a row;
 * a scheduler that hangs is never reported by Dask: a watchdog stops the campaign when no run
   has finished for ``stall_s``;
-* Ctrl-C: the workers ignore SIGINT (``quiet`` preload), the client flushes and exits 130.
+* Ctrl-C or SIGTERM: the workers ignore SIGINT (``quiet`` preload), the client flushes and exits
+  130 (143).
 """
 
 from __future__ import annotations
