@@ -63,6 +63,7 @@ BASE = 'airframe = "wing"\nscenarios = ["level"]\nseeds = [0, 1]\n'
      "sample.mass_error: swept and sampled both"),
     ('airframe = "quad"\nscenarios = ["quad-yz"]\nseeds = [0]\n[sweep]\nfault = ["elevon-stuck:left@2"]\n',
      "fault: fault elevon-stuck:left@2.0: the airframe has no left elevon"),
+    (BASE + "metrics = [1]\n", "metrics: a list of report paths"),
     ("airframe = \nseeds", "not TOML"),
 ])
 def test_a_bad_campaign_file_is_one_line_naming_the_key(tmp_path, text, key):
@@ -239,7 +240,8 @@ def local_campaign(tmp_path_factory):
     and stopped by Ctrl-C after three, then started a third time: (campaign file, out dir, the keys
     after each stop, the stopped runs' logs, the last run)."""
     tmp = tmp_path_factory.mktemp("local")
-    file = _write(tmp, LEVEL + 'seeds = [0, 1, 2]\n[sweep]\nfault = ["", "imu-nan:accel.x@0+0.1"]\n'
+    file = _write(tmp, LEVEL + 'seeds = [0, 1, 2]\nmetrics = ["estimation.improved.u_rms_mps"]\n'
+                  '[sweep]\nfault = ["", "imu-nan:accel.x@0+0.1"]\n'
                   '[sample]\nthrust_error = { uniform = [-0.05, 0.05] }\n')
     out = tmp / "out"
     stops, logs = [], []
@@ -282,6 +284,11 @@ def test_a_run_that_raises_is_a_row_with_its_error(local_campaign):
     assert all(r["passed"] and r["survived"] and r["m.estimation.improved.u_rms_mps"] > 0 for r in flown)
     # the summary: every run counted, the error runs first among the worst, replayable
     assert "errors 3" in again.stdout and "worst runs" in again.stdout
+    # per grid point (the fault, the sampled thrust error's bins): the file's metric, where reported
+    points = [line.split() for line in again.stdout.split("per grid point:")[1].split("\n\n")[0].splitlines()[3:]]
+    assert len(points) == 6 and sorted(p[1].startswith("fault=imu-nan") for p in points) == [False] * 3 + [True] * 3
+    assert all((p[-2:] == ["not", "reported"]) == p[1].startswith("fault=imu-nan") for p in points)
+    assert "| fault | imu-nan:accel.x@0.0+0.1 | 3 | 0 | 0.0 % | 0 | 0 | 3 |" in (out / "summary.md").read_text()
     assert all((out / name).stat().st_size > 1000 for name in ("pass_rate.png", "errors.png", "summary.json"))
     assert all((out / a).exists() for r in flown for a in r["artifacts"].split(";"))
 

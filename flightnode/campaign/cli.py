@@ -108,7 +108,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     s = summ.summarize(campaign, mine)
     text = summ.text(s, total=len(runs))
     print(text)
-    (out / "summary.md").write_text("```\n" + text + "\n```\n")
+    (out / "summary.md").write_text(summ.markdown(s, total=len(runs)))
     (out / "summary.json").write_text(json.dumps(s, indent=1, default=str))
     for p in summ.plots(campaign, mine, out):
         print(f"plot saved to {p}")

@@ -8,6 +8,8 @@ A campaign file is TOML (docs/campaigns.md has every key)::
     driver = "in-process"            # or "mavlink" (two processes, lockstep; speed = F: free-running)
     seeds = { count = 200 }          # or a list [0, 1, 2]; { first = 100, count = 50 }
     artifacts = "failed"             # the CSV (and tlog) of "failed" runs, "all" or "none"
+    metrics = ["estimation.improved.u_bias_steady_mps"]   # the summary: their distribution and the
+                                     # pass rate per scenario and grid point (a ``fly --json`` path)
 
     [sweep]                          # every combination of these (a grid)
     accel_bias_x_mps2 = [0.0, 0.05, 0.1]
@@ -49,7 +51,7 @@ from common.errors import InputError
 DRIVERS = ("in-process", "mavlink")
 ARTIFACTS = ("failed", "all", "none")
 TOP_KEYS = {"name", "description", "airframe", "scenarios", "driver", "speed", "seeds", "observer",
-            "law", "artifacts", "sweep", "sample"}
+            "law", "artifacts", "metrics", "sweep", "sample"}
 SCALAR_AXES = {
     "wind_north_mps", "wind_east_mps", "wind_down_mps",
     *(f"accel_bias_{a}_mps2" for a in "xyz"), *(f"gyro_bias_{a}_radps" for a in "xyz"),
@@ -94,6 +96,7 @@ class Campaign:
     sample: tuple[tuple[str, tuple[str, tuple[Any, ...]]], ...]
     sample_seed: int
     description: str = ""
+    metrics: tuple[str, ...] = ()
 
     @property
     def axes(self) -> tuple[str, ...]:
@@ -320,11 +323,15 @@ def parse_campaign(data: dict[str, Any], path: str = "<campaign>") -> Campaign:
         WorldFaults(tuple(faulty), 250.0, airframe.channels)   # targets the airframe has
     except FaultError as exc:
         raise _fail(path, "fault", str(exc)) from None
+    metrics = data.get("metrics", [])
+    if not isinstance(metrics, list) or not all(isinstance(m, str) and m for m in metrics):
+        raise _fail(path, "metrics", "a list of report paths, e.g. \"estimation.improved.u_rms_mps\"")
     name = data.get("name", Path(path).stem)
     return Campaign(path=path, name=str(name), airframe=airframe.name, scenarios=tuple(scenarios),
                     driver=driver, speed=speed, seeds=seeds, observer=data.get("observer"),
                     law=data.get("law"), artifacts=artifacts, sweep=tuple(sweep), sample=tuple(sample),
-                    sample_seed=sample_seed, description=str(data.get("description", "")))
+                    sample_seed=sample_seed, description=str(data.get("description", "")),
+                    metrics=tuple(metrics))
 
 
 def _axes(table: dict[str, Any]):

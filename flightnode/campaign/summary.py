@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import json
 import math
+import re
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -73,6 +75,37 @@ def error_metrics(rows: dict[str, list]) -> list[str]:
     return sorted(names)[:12]
 
 
+def _shape(text: str) -> str:
+    """An event's text with its numbers as #: the same finding in every run reads the same."""
+    return re.sub(r"[-+]?\d+(\.\d+)?", "#", text)
+
+
+def _by_point(campaign: Campaign, rows: dict[str, list], passed: np.ndarray, sampled: set[str]) -> list[dict]:
+    """The campaign's own ``metrics`` per scenario and grid point (every swept value, the sampled
+    axes' bins): the runs, their pass rate, the metric's median and 10th and 90th percentiles."""
+    if not campaign.metrics:
+        return []
+    columns = []
+    for axis in campaign.axes:
+        v = axis_values(rows, axis)
+        columns.append((axis, _binned(v) if axis in sampled and axis in SCALAR_COLUMN else v))
+    points = [" ".join(f"{a}={vals[i]}" for a, vals in columns) or "-" for i in range(len(rows["key"]))]
+    out = []
+    for scenario in dict.fromkeys(rows["scenario"]):
+        for point in dict.fromkeys(points):
+            sel = np.array([s == scenario and p == point for s, p in zip(rows["scenario"], points)])
+            if not sel.any():
+                continue
+            entry = {"scenario": scenario, "point": point, "runs": int(sel.sum()), "passed": int(passed[sel].sum())}
+            for m in campaign.metrics:
+                x = np.array([np.nan if v is None else v for v in rows.get("m." + m, [None] * len(sel))], float)[sel]
+                x = x[np.isfinite(x)]
+                entry[m] = ([float(np.median(x)), float(np.quantile(x, 0.1)), float(np.quantile(x, 0.9))]
+                            if len(x) else None)
+            out.append(entry)
+    return out
+
+
 def summarize(campaign: Campaign, t: Any) -> dict[str, Any]:
     """The summary of the rows ``t`` (a pyarrow Table) of ``campaign``, as data."""
     rows = _columns(t)
@@ -87,6 +120,8 @@ def summarize(campaign: Campaign, t: Any) -> dict[str, Any]:
         "survival_rate": float(survived.mean()) if n else math.nan,
         "wall_s_median": _quantiles(np.array(rows["wall_s"], float))[0] if n else math.nan,
     }
+    failsafe = np.array([bool(f) for f in rows["failsafe"]])
+    said = [(json.loads(e)[0]["text"] if e and json.loads(e) else None) for e in rows["events"]]
     sampled = {name for name, _ in campaign.sample}
     per_axis = []
     for axis in ("scenario", *campaign.axes):
@@ -95,9 +130,12 @@ def summarize(campaign: Campaign, t: Any) -> dict[str, Any]:
             values = _binned(values)
         for value in dict.fromkeys(values):
             sel = np.array([v == value for v in values])
+            first = Counter(_shape(said[i]) for i in np.flatnonzero(sel) if said[i])
             per_axis.append({"axis": axis, "value": value, "runs": int(sel.sum()),
                              "passed": int(passed[sel].sum()), "survived": int(survived[sel].sum()),
-                             "errors": int(errors[sel].sum())})
+                             "failsafe": int(failsafe[sel].sum()), "errors": int(errors[sel].sum()),
+                             "first_event": (f"{first.most_common(1)[0][0]} ({first.most_common(1)[0][1]})"
+                                             if first else "")})
     out["per_axis"] = per_axis
     metrics = error_metrics(rows)
     dist = []
@@ -109,6 +147,7 @@ def summarize(campaign: Campaign, t: Any) -> dict[str, Any]:
                 q = _quantiles(x)
                 dist.append({"scenario": scenario, "metric": m[2:], "median": q[0], "p90": q[1], "max": q[2]})
     out["distributions"] = dist
+    out["by_point"] = _by_point(campaign, rows, passed, sampled)
     failed = rows.get("m.claims_failed", [None] * n)
     order = sorted(range(n), key=lambda i: (not errors[i], survived[i], passed[i],
                                             -(failed[i] or 0.0), rows["key"][i]))
@@ -126,23 +165,47 @@ def summarize(campaign: Campaign, t: Any) -> dict[str, Any]:
     return out
 
 
+def _head(s: dict[str, Any], total: int | None) -> str:
+    return (f"campaign {s['campaign']}: {s['rows']} run(s) with a row" + (f" of {total}" if total else "")
+            + f"; passed {s['passed']} ({100 * s['pass_rate']:.1f} %), survived {s['survived']} "
+              f"({100 * s['survival_rate']:.1f} %), errors {s['errors']}")
+
+
+AXIS_HEADER = ["axis", "value", "runs", "passed", "pass rate", "survived", "failsafe", "errors",
+               "first event (runs)"]
+DIST_HEADER = ["scenario", "metric", "median", "p90", "max"]
+
+
+def _axis_rows(s: dict[str, Any]) -> list[list[object]]:
+    return [[a["axis"], str(a["value"]), a["runs"], a["passed"],
+             f"{100 * a['passed'] / a['runs']:.1f} %" if a["runs"] else "-", a["survived"],
+             a["failsafe"], a["errors"], a["first_event"]] for a in s["per_axis"]]
+
+
+def _dist_rows(s: dict[str, Any]) -> list[list[object]]:
+    return [[d["scenario"], d["metric"], f"{d['median']:.4g}", f"{d['p90']:.4g}", f"{d['max']:.4g}"]
+            for d in s["distributions"]]
+
+
+def _point_table(s: dict[str, Any]) -> tuple[list[list[object]], list[str]]:
+    metrics = [k for k in s["by_point"][0] if k not in ("scenario", "point", "runs", "passed")]
+    header = ["scenario", "grid point", "runs", "pass rate"] + [f"{m}: median [p10, p90]" for m in metrics]
+    rows = [[p["scenario"], p["point"], p["runs"], f"{100 * p['passed'] / p['runs']:.1f} %"]
+            + [(f"{p[m][0]:.4g} [{p[m][1]:.4g}, {p[m][2]:.4g}]" if p[m] else "not reported") for m in metrics]
+            for p in s["by_point"]]
+    return rows, header
+
+
 def text(summary: dict[str, Any], total: int | None = None) -> str:
     """The summary as the terminal shows it."""
     s = summary
-    n = s["rows"]
-    head = (f"campaign {s['campaign']}: {n} run(s) with a row" + (f" of {total}" if total else "")
-            + f"; passed {s['passed']} ({100 * s['pass_rate']:.1f} %), survived {s['survived']} "
-              f"({100 * s['survival_rate']:.1f} %), errors {s['errors']}")
-    lines = [head, ""]
-    lines.append(text_table([[a["axis"], str(a["value"]), a["runs"], a["passed"],
-                              f"{100 * a['passed'] / a['runs']:.1f} %" if a["runs"] else "-",
-                              a["survived"], a["errors"]] for a in s["per_axis"]],
-                            ["axis", "value", "runs", "passed", "pass rate", "survived", "errors"]))
+    lines = [_head(s, total), ""]
+    lines.append(text_table(_axis_rows(s), AXIS_HEADER))
+    if s["by_point"]:
+        lines += ["", "per grid point:", text_table(*_point_table(s))]
     if s["distributions"]:
         lines += ["", "errors (median, 90th percentile, max):"]
-        lines.append(text_table([[d["scenario"], d["metric"], f"{d['median']:.4g}", f"{d['p90']:.4g}",
-                                  f"{d['max']:.4g}"] for d in s["distributions"]],
-                                ["scenario", "metric", "median", "p90", "max"]))
+        lines.append(text_table(_dist_rows(s), DIST_HEADER))
     if s["worst"]:
         lines += ["", "worst runs (each replayed alone by its command):"]
         for w in s["worst"]:
@@ -153,6 +216,32 @@ def text(summary: dict[str, Any], total: int | None = None) -> str:
             if w["artifacts"]:
                 lines.append(f"    kept: {w['artifacts']}")
     return "\n".join(lines)
+
+
+def _md_table(rows: list[list[object]], header: list[str]) -> str:
+    def cell(c: object) -> str:
+        return str(c).replace("|", "\\|")
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(cell(c) for c in r) + " |" for r in rows]
+    return "\n".join(out)
+
+
+def markdown(summary: dict[str, Any], total: int | None = None) -> str:
+    """The summary's tables in Markdown (``summary.md``: what a README quotes)."""
+    s = summary
+    lines = [_head(s, total) + ".", "", _md_table(_axis_rows(s), AXIS_HEADER)]
+    if s["by_point"]:
+        lines += ["", "Per grid point:", "", _md_table(*_point_table(s))]
+    if s["distributions"]:
+        lines += ["", "Errors (median, 90th percentile, max):", "", _md_table(_dist_rows(s), DIST_HEADER)]
+    if s["worst"]:
+        lines += ["", "Worst runs, each replayed alone by its command:", ""]
+        for w in s["worst"]:
+            why = w["error"] or (f"failsafe ({w['failsafe']}); " if w["failsafe"] else "") + (
+                f"{w['n_failed_claims']} claim(s) failed: " + "; ".join(w["failed_claims"]))
+            lines.append(f"- {w['scenario']} seed {w['seed']}{' ' + w['fault'] if w['fault'] else ''}: "
+                         f"{why}: `{w['replay']}`")
+    return "\n".join(lines) + "\n"
 
 
 def plots(campaign: Campaign, t: Any, out: Path) -> list[Path]:
