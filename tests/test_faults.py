@@ -226,6 +226,37 @@ def test_wing_degrades_on_a_gyro_bias_step_and_says_so(wing_design):
     assert log.events[0]["text"].startswith("gyro bias estimate") and log.events[0]["t_s"] > 5.0
 
 
+@pytest.mark.parametrize("fault", ["imu-bias:accel.x=0.3@2", "elevon-slow:left=0.05@2", "elevon-stuck:left@2",
+                                   "motor-loss:1=0.3@2", "battery-sag=2.0@2"])
+def test_wing_flies_on_through_what_it_cannot_see_in_level_flight(wing_design, fault):
+    """Level flight asks little of the elevons and the motor: none of these faults shows in what
+    the node measures or commands, so it says nothing and flies on, in its envelope; an
+    accelerometer bias moves u-hat by -3.15 s x the bias (the sensitivity scenario's slope), a
+    weaker motor or battery moves it up (the propeller reads as a slower airspeed)."""
+    airframe, stack, design = wing_design
+    log, report = _fly(wing_design, "level", fault)
+    assert log.events == [] and log.failsafe is None
+    envelope = [c for c in report["claims"] if c["name"].startswith(stack.envelope_claims)]
+    assert len(envelope) == 4 and all(c["ok"] for c in envelope)
+    u_bias = report["estimation"]["improved"]["u_bias_steady_mps"]
+    expected = {"imu-bias": (-1.05, -0.85), "motor-loss": (0.3, 1.5), "battery-sag": (0.3, 2.0)}
+    lo, hi = expected.get(fault.split(":")[0].split("=")[0], (-0.4, 0.4))
+    assert lo < u_bias < hi
+
+
+def test_wing_degrades_on_an_elevon_stuck_in_a_bank(wing_design):
+    """The left elevon stuck at t = 30 s, in the steps' bank to -0.5 rad: the node says what it
+    sees (the motor at full power, then the roll it cannot explain taken as a gyro bias) and
+    flies on, degraded; seed 0 stays in its envelope (half the seeds do not: docs/faults.md)."""
+    airframe, stack, design = wing_design
+    log, report = _fly(wing_design, "steps", "elevon-stuck:left@30")
+    assert _texts(log)[0] == "motor at full power 3s: thrust low" and _texts(log)[1].startswith("gyro bias estimate")
+    assert all(e["severity"] == "WARNING" and e["t_s"] > 30.0 for e in log.events) and log.failsafe is None
+    assert not report["passed"] and report["claims"][0]["ok"]   # complete and finite
+    envelope = [c for c in report["claims"] if c["name"].startswith(stack.envelope_claims)]
+    assert all(c["ok"] for c in envelope)
+
+
 def test_quad_reactions_weak_motor_low_battery_and_a_stuck_gyro():
     quad = find_airframe("quad")
     stack = quad.load_stack()

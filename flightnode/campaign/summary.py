@@ -75,6 +75,15 @@ def error_metrics(rows: dict[str, list]) -> list[str]:
     return sorted(names)[:12]
 
 
+def _worst_event(events_json: str | None) -> str | None:
+    """A run's most severe event's text (MAV_SEVERITY order; the first of equals), or None."""
+    from controller.health import SEVERITY_NAMES
+    events = json.loads(events_json) if events_json else []
+    if not events:
+        return None
+    return min(events, key=lambda e: SEVERITY_NAMES.index(e["severity"]))["text"]
+
+
 def _shape(text: str) -> str:
     """An event's text with its numbers as #: the same finding in every run reads the same."""
     return re.sub(r"[-+]?\d+(\.\d+)?", "#", text)
@@ -121,7 +130,7 @@ def summarize(campaign: Campaign, t: Any) -> dict[str, Any]:
         "wall_s_median": _quantiles(np.array(rows["wall_s"], float))[0] if n else math.nan,
     }
     failsafe = np.array([bool(f) for f in rows["failsafe"]])
-    said = [(json.loads(e)[0]["text"] if e and json.loads(e) else None) for e in rows["events"]]
+    said = [_worst_event(e) for e in rows["events"]]
     sampled = {name for name, _ in campaign.sample}
     per_axis = []
     for axis in ("scenario", *campaign.axes):
@@ -130,12 +139,12 @@ def summarize(campaign: Campaign, t: Any) -> dict[str, Any]:
             values = _binned(values)
         for value in dict.fromkeys(values):
             sel = np.array([v == value for v in values])
-            first = Counter(_shape(said[i]) for i in np.flatnonzero(sel) if said[i])
+            worst = Counter(_shape(said[i]) for i in np.flatnonzero(sel) if said[i])
             per_axis.append({"axis": axis, "value": value, "runs": int(sel.sum()),
                              "passed": int(passed[sel].sum()), "survived": int(survived[sel].sum()),
                              "failsafe": int(failsafe[sel].sum()), "errors": int(errors[sel].sum()),
-                             "first_event": (f"{first.most_common(1)[0][0]} ({first.most_common(1)[0][1]})"
-                                             if first else "")})
+                             "worst_event": (f"{worst.most_common(1)[0][0]} ({worst.most_common(1)[0][1]})"
+                                             if worst else "")})
     out["per_axis"] = per_axis
     metrics = error_metrics(rows)
     dist = []
@@ -172,14 +181,14 @@ def _head(s: dict[str, Any], total: int | None) -> str:
 
 
 AXIS_HEADER = ["axis", "value", "runs", "passed", "pass rate", "survived", "failsafe", "errors",
-               "first event (runs)"]
+               "the node said (runs)"]
 DIST_HEADER = ["scenario", "metric", "median", "p90", "max"]
 
 
 def _axis_rows(s: dict[str, Any]) -> list[list[object]]:
     return [[a["axis"], str(a["value"]), a["runs"], a["passed"],
              f"{100 * a['passed'] / a['runs']:.1f} %" if a["runs"] else "-", a["survived"],
-             a["failsafe"], a["errors"], a["first_event"]] for a in s["per_axis"]]
+             a["failsafe"], a["errors"], a["worst_event"]] for a in s["per_axis"]]
 
 
 def _dist_rows(s: dict[str, Any]) -> list[list[object]]:
