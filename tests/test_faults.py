@@ -282,6 +282,26 @@ def test_quad_reactions_weak_motor_low_battery_and_a_stuck_gyro():
     assert log["feet_on_ground"][-1] >= 3 and report["claims"][0]["ok"]   # complete and finite
 
 
+@pytest.mark.parametrize("fault, said", [
+    ("imu-dropout@3+0.1", ["IMU no data: holding"]),
+    ("imu-spike:accel.z=100@3+5", ["IMU accel z spike: rejected"]),
+    ("imu-nan:accel.z@3+0.1", ["IMU sample not finite: held"]),
+    ("imu-bias:gyro.x=0.02@3", []),
+])
+def test_quad_holds_through_short_imu_faults_and_flies_a_gyro_bias_unsaid(fault, said):
+    """The quad's node checks its IMU as the wing's does: each bad sample held, said, the flight
+    flown on in its envelope (a hold in the middle of the y step costs the 5 cm hover claim);
+    a gyro bias step its attitude filter takes, unsaid."""
+    quad = find_airframe("quad")
+    stack = quad.load_stack()
+    design = obtain_design(quad, stack, stack.design_options(position="mocap"), compute_here=True)
+    log = fly_inprocess(quad, design, quad.load_scenarios()["quad-yz"], RunOptions(faults=(parse_fault(fault),)))
+    report = stack.evaluate(log, design)
+    assert _texts(log) == said and log.failsafe is None
+    assert all(c["ok"] for c in report["claims"] if c["name"].startswith(("completed", "never below")))
+    assert report["safety"]["tilt_max_rad"] < 0.6
+
+
 def _fly_cli(*args: str, timeout: float = 300) -> dict:
     out = subprocess.run([sys.executable, "-m", "flightnode.cli", "fly", "--json", *args], cwd=ROOT,
                          env=ENV, capture_output=True, text=True, timeout=timeout)
