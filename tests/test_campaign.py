@@ -121,7 +121,7 @@ def test_every_figure_of_a_report_has_a_column(tmp_path):
     t = store.table()
     assert t["key"].to_pylist() == ["a", "b"] and t["passed"].to_pylist() == [True, False]
     assert t["m.tracking_rms.u"].to_pylist() == [1.0, None]
-    assert store.keys() == {"a": False, "b": True}
+    assert store.keys() == {"a": False, "b": True} and store.verdicts() == {"a": "passed", "b": "error"}
     assert store.drop_keys({"b"}) == 1 and set(store.keys()) == {"a"}
     assert all(k in FIXED_NAMES or k.startswith("m.") for k in
                ["key", "passed", "survived", "failsafe", "events", "report_json", "error", "wall_s",
@@ -270,7 +270,7 @@ def test_stopped_by_sigterm_or_ctrl_c_it_goes_on_with_what_is_missing(local_camp
     assert f"{len(stops[1])} of 6 runs already had their row" in again.stderr
     table = Store(out).table()
     assert table.num_rows == 6 and set(table["key"].to_pylist()) == {r.key for r in load_campaign(file).runs(code_version())}
-    assert "6/6 runs" in again.stderr   # the progress line
+    assert "6/6 runs  3 passed  0 failed  3 errors" in again.stderr   # the progress line, rows on disk counted
 
 
 def test_a_run_that_raises_is_a_row_with_its_error(local_campaign):
@@ -345,9 +345,9 @@ def test_the_progress_line_counts_and_rates(monkeypatch):
     now = [100.0]
     monkeypatch.setattr(engine.time, "monotonic", lambda: now[0])
     stream = io.StringIO()
-    p = engine.Progress(total=10, done=2, stream=stream, every_s=0.0)
+    p = engine.Progress(total=10, done=2, stream=stream, every_s=0.0, passed=1, errors=1)
     for gap, row in ((3.0, {"passed": True}), (0.0, {"passed": False}), (6.0, {"error": "X"}),
                      (0.0, {"passed": True})):
         now[0] += gap
         p.add(row)
-    assert p.line() == "6/10 runs  2 passed  1 failed  1 errors  30/min  8 s left"
+    assert p.line() == "6/10 runs  3 passed  1 failed  2 errors  30/min  8 s left"

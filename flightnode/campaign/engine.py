@@ -32,6 +32,7 @@ import os
 import shlex
 import sys
 import time
+from collections import Counter
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -123,9 +124,11 @@ class Progress:
     """The progress line on ``stream``: runs done, passed, failed, errors, rate, time left. On a
     terminal one line rewritten in place; elsewhere (a CI log) a line every ``every_s``."""
 
-    def __init__(self, total: int, done: int, stream: TextIO = sys.stderr, every_s: float = 10.0) -> None:
+    def __init__(self, total: int, done: int, stream: TextIO = sys.stderr, every_s: float = 10.0,
+                 passed: int = 0, failed: int = 0, errors: int = 0) -> None:
+        """``done`` runs already have their row, of which ``passed``, ``failed`` and ``errors``."""
         self.total, self.done = total, done
-        self.passed = self.failed = self.errors = 0
+        self.passed, self.failed, self.errors = passed, failed, errors
         self.stream = stream
         self.tty = hasattr(stream, "isatty") and stream.isatty()
         self.every_s = 0.5 if self.tty else every_s
@@ -234,13 +237,14 @@ def run_campaign(campaign: Campaign, runs: list[Run], out: Path, options: Cluste
                  client: Any = None) -> Outcome:
     """Fly every run of ``runs`` that has no row in ``out`` yet (module docstring)."""
     store = Store(out)
-    on_disk = store.keys()
+    on_disk = store.verdicts()
     if retry_errors:
-        again = {k for k, err in on_disk.items() if err}
+        again = {k for k, v in on_disk.items() if v == "error"}
         if again:
             store.drop_keys(again)
-            on_disk = {k: e for k, e in on_disk.items() if k not in again}
+            on_disk = {k: v for k, v in on_disk.items() if k not in again}
     todo = [r for r in runs if r.key not in on_disk]
+    before = Counter(on_disk[r.key] for r in runs if r.key in on_disk)
     outcome = Outcome(total=len(runs), skipped=len(runs) - len(todo), ran=0)
     if not todo:
         return outcome
@@ -248,7 +252,8 @@ def run_campaign(campaign: Campaign, runs: list[Run], out: Path, options: Cluste
         if client is None:
             client = stack.enter_context(open_client(options))
         threads = check_cluster(client, options)
-        progress = Progress(len(runs), outcome.skipped, progress_stream)
+        progress = Progress(len(runs), outcome.skipped, progress_stream, passed=before["passed"],
+                            failed=before["failed"], errors=before["error"])
         _loop(client, campaign, todo, out, store, progress, outcome, threads, stall_s, flush_rows, flush_s)
     return outcome
 

@@ -102,6 +102,14 @@ class Store:
                 out.setdefault(k, e is not None)
         return out
 
+    def verdicts(self) -> dict[str, str]:
+        """key -> "passed", "failed" or "error", for every row on disk."""
+        out: dict[str, str] = {}
+        for t in self._readable(["key", "passed", "error"]):
+            for k, p, e in zip(t["key"].to_pylist(), t["passed"].to_pylist(), t["error"].to_pylist()):
+                out.setdefault(k, "error" if e is not None else ("passed" if p else "failed"))
+        return out
+
     def table(self) -> pa.Table | None:
         """Every row (the first of each key), the union of the parts' columns; None if none."""
         tables = self._readable()
