@@ -405,6 +405,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", action="store_true")
     p.add_argument("--repeat", type=int, default=5,
                    help="lockstep-and-floor pairs, and in-process runs; medians reported (default 5)")
+    p.add_argument("--campaign", default=None, metavar="FILE",
+                   help="instead: the campaign's runs per minute on a local cluster of 1 worker and "
+                        "of one per core, in turns, --repeat rounds (campaigns/smoke.toml: 30 s a round)")
     p.add_argument("--echo", type=int, help=argparse.SUPPRESS)
     p.add_argument("--inprocess", type=float, help=argparse.SUPPRESS)
     p.add_argument("--harness", type=float, help=argparse.SUPPRESS)
@@ -421,8 +424,15 @@ def main(argv: list[str] | None = None) -> int:
     if args.harness is not None:
         _harness(args.airframe, args.harness)
         return 0
-    r = run(args.airframe, args.duration, args.repeat,
-            progress=lambda text: print(text, file=sys.stderr, flush=True))
+    def progress(text: str) -> None:
+        print(text, file=sys.stderr, flush=True)
+
+    if args.campaign is not None:
+        from flightnode.campaign import throughput
+        t = throughput.measure(args.campaign, (1, max(2, os.cpu_count() or 1)), args.repeat, progress)
+        print(json.dumps(t) if args.json else throughput.text(t))
+        return 0
+    r = run(args.airframe, args.duration, args.repeat, progress=progress)
     if args.json:
         print(json.dumps(r))
         return 0

@@ -215,6 +215,8 @@ def cmd_sitl(args: argparse.Namespace) -> int:
 def cmd_bench(args: argparse.Namespace) -> int:
     from flightnode.bench import main as bench_main
     argv = ["--airframe", args.airframe, "--duration", str(args.duration), "--repeat", str(args.repeat)]
+    if args.campaign:
+        argv += ["--campaign", args.campaign]
     return bench_main(argv + (["--json"] if args.json else []))
 
 
@@ -261,10 +263,13 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_sitl)
 
     p = sub.add_parser("bench", help="real-time factors of the lockstep loop, its floor, in-process; "
-                                     "start-up times")
+                                     "start-up times; a campaign's runs per minute on 1 and 2 workers")
     p.add_argument("--airframe", default="wing", help="the airframe flown (default wing)")
     p.add_argument("--duration", type=positive_float, default=60.0, metavar="S", help="simulated seconds (60)")
     p.add_argument("--repeat", type=positive_int, default=5,
                    help="lockstep-and-floor pairs, and in-process runs; medians reported (5)")
+    p.add_argument("--campaign", default=None, metavar="FILE",
+                   help="instead: the campaign's runs per minute on a local cluster of 1 worker and of "
+                        "one per core, in turns, --repeat rounds")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
