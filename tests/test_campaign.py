@@ -236,16 +236,18 @@ def test_a_worker_killed_and_the_scheduler_lost_mid_campaign_lose_no_run(tmp_pat
 
 @pytest.fixture(scope="module")
 def local_campaign(tmp_path_factory):
-    """A campaign on a local cluster (one worker), stopped by SIGTERM after one row, started again
-    and stopped by Ctrl-C after three, then started a third time: (campaign file, out dir, the keys
-    after each stop, the stopped runs' logs, the last run)."""
+    """A campaign on a local cluster (one worker), stopped by SIGTERM after its first row, started
+    again and stopped by Ctrl-C after one more, then started a third time: (campaign file, out dir,
+    the keys after each stop, the stopped runs' logs, the last run). The runs that raise (at
+    once) come first, so that flights are left to stop in."""
     tmp = tmp_path_factory.mktemp("local")
     file = _write(tmp, LEVEL + 'seeds = [0, 1, 2]\nmetrics = ["estimation.improved.u_rms_mps"]\n'
-                  '[sweep]\nfault = ["", "imu-nan:accel.x@0+0.1"]\n'
+                  '[sweep]\nfault = ["imu-nan:accel.x@0+0.1", ""]\n'
                   '[sample]\nthrust_error = { uniform = [-0.05, 0.05] }\n')
     out = tmp / "out"
     stops, logs = [], []
-    for k, (sig, rows, rc) in enumerate(((signal.SIGTERM, 1, 143), (signal.SIGINT, 3, 130))):
+    for k, (sig, rc) in enumerate(((signal.SIGTERM, 143), (signal.SIGINT, 130))):
+        rows = len(stops[-1]) + 1 if stops else 1
         proc = _popen(_campaign(file, out, "--workers", "1", "--all-artifacts"), tmp / f"stop{k}.log")
         try:
             _until(f"{rows} row(s) on disk", lambda: len(Store(out).keys()) >= rows, 300, proc)

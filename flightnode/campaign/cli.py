@@ -21,8 +21,9 @@ EXIT_INTERRUPTED = 3
 log = logging.getLogger(__name__)
 
 
-class Terminated(Exception):
-    """SIGTERM: stop as for Ctrl-C (the rows in hand flushed, the local cluster closed)."""
+class Terminated(BaseException):
+    """SIGTERM: stop as for Ctrl-C (the rows in hand flushed, the local cluster closed); a
+    BaseException, as KeyboardInterrupt is, so that no library's ``except Exception`` takes it."""
 
 
 def _terminate(signum: int, frame: object) -> None:
