@@ -129,9 +129,15 @@ def test_every_figure_of_a_report_has_a_column(tmp_path):
 
 
 # --- real Dask processes ------------------------------------------------------------------------
+def _default_sigint() -> None:
+    """In the child: SIGINT back to its default (a test run started in the background inherits it
+    ignored, and Python then never turns it into KeyboardInterrupt)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _popen(argv: list[str], log: Path) -> subprocess.Popen:
     return subprocess.Popen(argv, cwd=ROOT, env=ENV, stdout=open(log, "ab"), stderr=subprocess.STDOUT,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=_default_sigint)
 
 
 def _scheduler(tmp: Path, name: str) -> tuple[subprocess.Popen, str]:
