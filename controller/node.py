@@ -18,6 +18,17 @@ those the law used at that tick, and what the law flew), read back by ``common.r
 
 The plant ends a normal run with a HEARTBEAT in MAV_STATE_POWEROFF; a link that closes or
 goes silent without it is a plant failure and the node exits with EXIT_LINK_FAILURE.
+
+With a ground-station link (``gcs``, the airframe's ``FlightStack.gcs_profile()``) the node
+starts the link's own process (``controller.gcs.bridge``) and, every ``POLL_S`` of wall time,
+tells it its state and takes what it says: what to fly (a :class:`~controller.gcs.messages.
+Directive`: the law on a reference, the sticks on the actuators, the scenario, or the failsafe
+actuators when disarmed), live parameters, and a new design, which a thread reads and builds
+while the loop flies and which takes over at the next tick boundary without a jump in the
+actuators (``GcsProfile.transfer``). The parameters persist in the state directory and are read
+back at start (only with a ground-station link: a node without one, as ``flightnode fly`` runs
+it, flies its command line's options). Without a ground-station link none of this runs and
+the loop is the one it always was.
 """
 
 from __future__ import annotations
@@ -34,11 +45,12 @@ from typing import Any, Callable
 
 from aircraft.registry import find_airframe
 from common import record
-from common.earth import HOME_ALT_M
 from common.errors import InputError
-from common.stop import Stop, raise_stop_on_signals, restore_signals
+from common.stop import Stop, ignore_stop_signals, raise_stop_on_signals, restore_signals
 from controller.design_store import obtain_design, read_design
 from controller.flight_controller import Aiding
+from controller.gcs.bridge import POLL_S
+from controller.gcs.profile import KIND_STABILIZED
 from link.channels import encoder
 from link.codec import pack_hil_actuator_controls
 from link.contract import (
@@ -49,11 +61,10 @@ from link.contract import (
     UPDATED_PRESSURE_ALT,
 )
 from link.hil import battery_of, gps_of, mocap_of, pack_heartbeat
-from link.mav import FrameParser, new_mavlink, pack_message
+from link.mav import FrameParser, new_mavlink
 from link.tlog import TlogWriter
 from link.transport import (
-    DEFAULT_SPIN_S, LinkTimeout, PeerClosed, SpinWait, UdpEndpoint, connect_with_retry,
-    parse_endpoint,
+    DEFAULT_SPIN_S, LinkTimeout, PeerClosed, SpinWait, connect_with_retry, parse_endpoint,
 )
 
 log = logging.getLogger(__name__)
@@ -76,10 +87,15 @@ class NodeOptions:
     design: str | None = None                # design artefact file; None: the cache
     scenario: str | None = None              # None: hold the design references
     hil: str = "tcp:127.0.0.1:4560"
-    gcs: str | None = "udp:127.0.0.1:14550"
+    # the ground-station link's endpoints (controller.gcs.link): udp:HOST:PORT sends to a
+    # ground station, udpin:HOST:PORT listens for one; () none; None: PX4 SITL's for the instance
+    gcs: tuple[str, ...] | None = None
+    gcs_bind: str = "127.0.0.1"              # the local address of the udp: endpoints
+    instance: int = 0                        # PX4's multi-instance SITL: system id 1 + N, ports + N
+    signing_key: str | None = None           # a key file: writes from unsigned senders refused
+    state_dir: str | None = None             # parameters and mission; None: bridge.state_dir()
     timeout_s: float = 3.0                   # wall-clock wait for each HIL_SENSOR
     connect_timeout_s: float = 60.0
-    telemetry_rate_hz: float = 4.0           # GCS messages, wall clock
     tlog: str | None = None
     plant_system_id: int = PLANT_SYSTEM_ID
     status_interval_s: float | None = None
@@ -89,8 +105,17 @@ class NodeOptions:
     def __post_init__(self) -> None:
         if parse_endpoint(self.hil).scheme != "tcp":
             raise ValueError(f"the HIL link is TCP (lockstep), got {self.hil!r}")
-        if self.gcs is not None and parse_endpoint(self.gcs).scheme != "udp":
-            raise ValueError(f"the ground-station link is UDP, got {self.gcs!r}")
+        from controller.gcs.bridge import default_endpoints
+        from controller.gcs.link import parse_gcs_endpoint
+        if not 0 <= self.instance <= 200:
+            raise ValueError(f"instance {self.instance}: 0..200 (system id 1 + N)")
+        gcs = self.gcs
+        if isinstance(gcs, str):
+            gcs = (gcs,)
+        gcs = default_endpoints(self.instance) if gcs is None else tuple(g for g in gcs if g != "none")
+        for g in gcs:
+            parse_gcs_endpoint(g)   # ValueError naming what is wrong
+        object.__setattr__(self, "gcs", gcs)
         if not (math.isfinite(self.timeout_s) and self.timeout_s > 0.0):
             raise ValueError(f"timeout must be a positive number of seconds, got {self.timeout_s}")
         if self.record is not None and Path(self.record).suffix != ".npz":
@@ -127,20 +152,22 @@ class FlightNode:
         if options.observer is not None and options.observer not in stack.estimators:
             raise InputError(f"observer {options.observer!r}: one of {', '.join(stack.estimators)}")
         self.scenario = scenarios[options.scenario] if options.scenario else None
-        law = stack.law_for(self.scenario, options.law)
-        if options.design is not None:
-            design = read_design(Path(options.design), airframe, stack,
-                                 {"method": options.method, "airspeed_mps": options.airspeed_mps})
-            if say is not None:
-                say(f"design from {options.design}")
+        self.law = law = stack.law_for(self.scenario, options.law)
+        self.profile = profile = stack.gcs_profile(law) if options.gcs else None
+        if options.gcs and profile is None:
+            log.warning("node: the %s flying the %s law has no ground-station profile: no "
+                        "ground-station link", airframe.name, law)
+        if profile is not None:
+            from controller.gcs.onboard import design_with_parameters
+            design, observer, params, mission_path = design_with_parameters(
+                airframe, stack, profile, options, lambda: self._design_of_options(options, say), say)
         else:
-            design = obtain_design(airframe, stack, stack.design_options(
-                method=options.method, airspeed_mps=options.airspeed_mps,
-                position=options.position or airframe.position_source), compute_here=False, say=say)
+            design, observer = self._design_of_options(options, say), options.observer
+        if observer is not None and observer not in stack.estimators:
+            raise InputError(f"observer {observer!r}: one of {', '.join(stack.estimators)}")
         self.design = design
-        observer = options.observer or stack.estimators[0]
+        observer = observer or stack.estimators[0]
         self.observer_kind = observer
-        self.law = law
         self.controller = stack.supervised(stack.controller(design, observer, law), design)
         self.shadow = None
         self.rows: list[tuple] | None = None
@@ -161,30 +188,55 @@ class FlightNode:
         self._mav_type = airframe.mav_type
         self.mav = new_mavlink(NODE_SYSTEM_ID, NODE_COMPONENT_ID)
         self.parser = FrameParser(options.plant_system_id, name="node HIL link")
-        self.gcs_parser = FrameParser(None, name="node GCS link")
         self.samples = 0
         self.sim_time_s = 0.0
         self.gps = None          # last HIL_GPS: navigation display only
+        self.battery = None      # the power module's last reading (a stack that reads it)
         self._controls = [0.0] * N_CONTROLS
+        # what the ground station has the node fly (controller.gcs.onboard sets them); without
+        # one, always armed on the scenario's references or the law's level-flight reference
+        self.system_id = NODE_SYSTEM_ID + options.instance   # to the ground station
+        self.mode = "AUTO.MISSION" if self.scenario is not None else (
+            profile.mode_of_kind(KIND_STABILIZED).name if profile is not None else "STABILIZED")
+        self.armed = True
+        self.failsafe: str | None = None
+        self._override: Callable[[Any], Any] | None = None   # the command instead of the law's
+        self._disarmed = False                               # the failsafe actuators on the wire
+        self.scenario_left_s: float | None = None
+        self.gcs = None
+        if profile is not None:
+            from controller.gcs.onboard import Onboard
+            self.gcs = Onboard(self, params, mission_path)
+
+    def _design_of_options(self, options: NodeOptions, say) -> Any:
+        """The design of the command line's options (a file, or the cache, or a child)."""
+        airframe, stack = self.airframe, self.stack
+        if options.design is not None:
+            design = read_design(Path(options.design), airframe, stack,
+                                 {"method": options.method, "airspeed_mps": options.airspeed_mps})
+            if say is not None:
+                say(f"design from {options.design}")
+            return design
+        return obtain_design(airframe, stack, stack.design_options(
+            method=options.method, airspeed_mps=options.airspeed_mps,
+            position=options.position or airframe.position_source), compute_here=False, say=say)
 
     def run(self) -> NodeResult:
         opts = self.options
         hil = parse_endpoint(opts.hil)
         previous = raise_stop_on_signals()
         tlog = TlogWriter(opts.tlog) if opts.tlog else None
-        gcs = None
         conn = None
         try:
-            if opts.gcs:
-                g = parse_endpoint(opts.gcs)
-                gcs = UdpEndpoint(g.host, g.port)
+            if self.gcs is not None:
+                self.gcs.start()
             conn = connect_with_retry(hil.host, hil.port, timeout_s=opts.connect_timeout_s)
             hb = pack_heartbeat(self.mav, self._mav_type, MAV_AUTOPILOT_GENERIC, ARMED_MODE, 0,
                                 MAV_STATE_ACTIVE)
             conn.send(hb)
             if tlog:
                 tlog.write(hb, _now_usec())
-            code, reason = self._loop(conn, gcs, tlog)
+            code, reason = self._loop(conn, tlog)
         except Stop as exc:
             code, reason = EXIT_OK, f"stopped by {exc}"
         except LinkTimeout as exc:
@@ -200,12 +252,17 @@ class FlightNode:
             code, reason = EXIT_FAILED, f"controller failed at t={self.sim_time_s:.3f} s: {exc}"
             self._send_disarmed(conn, tlog)
         finally:
-            restore_signals(previous)
-            for closable in (conn, gcs, tlog):
-                if closable is not None:
-                    closable.close()
-        if opts.record:
-            self._write_record(code, reason)
+            # the run is ending: a SIGTERM now (a session stopping its children) must not kill
+            # the node while it closes its links and writes its record
+            ignore_stop_signals()
+            try:
+                for closable in (conn, tlog, self.gcs):
+                    if closable is not None:
+                        closable.close()
+                if opts.record:
+                    self._write_record(code, reason)
+            finally:
+                restore_signals(previous)
         log.info("node: %s", reason)
         return NodeResult(code, reason, self.samples, self.sim_time_s, self.controller.rejected_samples,
                           dataclasses.asdict(self.parser.stats),
@@ -216,7 +273,7 @@ class FlightNode:
                 "shadow": self.shadow.kind if self.shadow else None, "scenario": self.options.scenario,
                 "samples": self.samples, "rejected_samples": self.controller.rejected_samples,
                 "events": [e.as_dict() for e in self.controller.events],
-                "failsafe": self.controller.failsafe}
+                "failsafe": self.controller.failsafe, "scenario_left_s": self.scenario_left_s}
         try:
             record.write_record(self.options.record, self.stack.node_record_columns,
                                 self.rows or [], meta)
@@ -233,14 +290,13 @@ class FlightNode:
         except (LinkTimeout, PeerClosed):
             pass
 
-    def _loop(self, conn, gcs: UdpEndpoint | None, tlog: TlogWriter | None) -> tuple[int, str]:
+    def _loop(self, conn, tlog: TlogWriter | None) -> tuple[int, str]:
         opts = self.options
         parser = self.parser
         timeout_s = opts.connect_timeout_s  # the first sample may take the plant's start-up
-        telemetry_every_s = 1.0 / opts.telemetry_rate_hz
-        next_telemetry = time.monotonic()
-        next_heartbeat = next_telemetry
-        next_status = next_telemetry if self._status and opts.status_interval_s else math.inf
+        gcs = self.gcs
+        next_gcs = time.monotonic()
+        next_status = next_gcs if self._status and opts.status_interval_s else math.inf
         respond = self._respond
         update = self.controller.update
         wait_messages = SpinWait(opts.spin_s)
@@ -254,8 +310,19 @@ class FlightNode:
                 if mid == MSG_ID_HIL_SENSOR:
                     frame = respond(m)
                     conn.send(frame)
-                    # observer and next command, while the plant integrates
-                    update(self._next_reference(m.time_usec), self._aiding(m) if self._sensors else None)
+                    try:
+                        # observer and next command, while the plant integrates
+                        update(self._next_reference(m.time_usec),
+                               self._aiding(m) if self._sensors else None)
+                    except FloatingPointError:
+                        # the estimate left the airframe's envelope: fatal while the law flies;
+                        # disarmed or on the sticks a ground station may let the estimator start over
+                        if gcs is None or not gcs.restart_estimator():
+                            raise
+                        update = self.controller.update
+                    if gcs is not None and gcs.ready is not None:   # a new design, at this tick boundary
+                        gcs.switch()
+                        update = self.controller.update
                     if self._pending is not None:
                         self._record_pending()
                     if tlog:
@@ -267,28 +334,31 @@ class FlightNode:
                 elif mid == MSG_ID_ATT_POS_MOCAP and "mocap" in self._sensors:
                     self._fixes[1] = mocap_of(m)
                 elif mid == MSG_ID_BATTERY_STATUS and "battery" in self._sensors:
-                    self._fixes[2] = battery_of(m, self._sensor_usec)
+                    self._fixes[2] = self.battery = battery_of(m, self._sensor_usec)
                 elif mid == MSG_ID_HEARTBEAT and m.system_status == MAV_STATE_POWEROFF:
                     return EXIT_OK, f"the plant ended the run at t={self.sim_time_s:.3f} s"
             now = time.monotonic()
-            if gcs is not None and now >= next_telemetry:
-                next_telemetry = now + telemetry_every_s
-                frames = self._telemetry(now >= next_heartbeat)
-                if now >= next_heartbeat:
-                    next_heartbeat = now + 1.0
-                gcs.send(frames)
-                if tlog:
-                    for f in _split_frames(frames):
-                        tlog.write(f, _now_usec())
-                for m in gcs.poll(self.gcs_parser):  # logged; the node answers no ground-station request yet
-                    if tlog:
-                        tlog.write(m, _now_usec())
+            if gcs is not None and now >= next_gcs:
+                next_gcs = now + POLL_S
+                gcs.poll(now)
             if now >= next_status:
                 next_status = now + opts.status_interval_s
-                e = self.stack.telemetry(self.controller.estimate)
-                self._status(json.dumps({"t_s": round(self.sim_time_s, 3),
-                                         "airspeed_est_mps": round(e.airspeed_mps, 2),
-                                         "mode": "armed", "samples": self.samples}))
+                self._status(json.dumps(self._status_fields()))
+
+    def _status_fields(self) -> dict:
+        e = self.controller.estimate
+        out = {"t_s": round(self.sim_time_s, 3),
+               "airspeed_est_mps": round(self.stack.telemetry(e).airspeed_mps, 2),
+               "mode": self.mode, "armed": self.armed, "samples": self.samples}
+        if self.failsafe:
+            out["failsafe"] = self.failsafe
+        if self.profile is not None:
+            out["follow"] = self.profile.follow(e, self.controller.reference)
+        if self.scenario is not None:
+            out["scenario_s"] = self.scenario.duration_s
+            if self.scenario_left_s is not None:
+                out["scenario_left_s"] = self.scenario_left_s
+        return out
 
     def _aiding(self, m) -> Aiding:
         """What comes with the HIL_SENSOR ``m``: its barometer and magnetometer, when it carries
@@ -334,14 +404,20 @@ class FlightNode:
                 cmd = None
         else:  # no new IMU data in this frame (a dropout): hold the last command
             cmd = ctl.missed_sample(t_s)
+        override = self._override
+        if override is not None and cmd is not None:
+            # a ground station's mode: the sticks, or disarmed the failsafe actuators; the
+            # estimator is told what was applied
+            cmd = override(ctl)
+            ctl.applied(cmd)
         # a repeated (or late) sample is answered, not recorded again: the record is one row a tick
         if recording and t_usec > self._answered_usec:  # recorded once the command is on its way
             self._pending = (m, est, engaged, cmd, used)
         self._answered_usec = max(self._answered_usec, t_usec)
         self.samples += 1
         c = self._controls
-        if cmd is None:
-            mode = 0  # nothing computed yet: disarmed (the plant applies its failsafe)
+        if cmd is None or self._disarmed:
+            mode = 0  # nothing computed yet, or disarmed: the failsafe actuators
             self._to_wire(self._failsafe, c)
         else:
             mode = ARMED_MODE
@@ -360,52 +436,6 @@ class FlightNode:
         self.rows.append(self.stack.node_record_row(m, self.controller.reference, est, shadow_est,
                                                     cmd, engaged, used))
 
-    def _telemetry(self, heartbeat: bool) -> bytes:
-        """HEARTBEAT (1 Hz), ATTITUDE, GLOBAL_POSITION_INT, VFR_HUD for the ground station."""
-        mav = self.mav
-        e = self.stack.telemetry(self.controller.estimate)
-        boot_ms = int(self.sim_time_s * 1000) & 0xFFFFFFFF
-        out = b""
-        if heartbeat:
-            out += pack_heartbeat(mav, self._mav_type, MAV_AUTOPILOT_GENERIC, ARMED_MODE, 0,
-                                  MAV_STATE_ACTIVE)
-        g = self.gps
-        heading_deg = 0.0
-        if e.psi_rad is not None and math.isfinite(e.psi_rad):
-            heading_deg = math.degrees(e.psi_rad) % 360.0
-        elif g is not None and g.vel > 100:  # course is meaningless below 1 m/s
-            heading_deg = g.cog * 0.01
-        yaw = math.radians(heading_deg)
-        yaw = yaw - 2 * math.pi if yaw > math.pi else yaw
-        out += pack_message(mav, mav.attitude_encode(boot_ms, e.phi_rad, e.theta_rad, yaw,
-                                                     e.p_radps, e.q_radps, e.r_radps))
-        if g is not None:
-            alt_mm = g.alt
-            home_mm = int(HOME_ALT_M * 1000)
-            out += pack_message(mav, mav.global_position_int_encode(
-                boot_ms, g.lat, g.lon, alt_mm, alt_mm - home_mm, g.vn, g.ve, g.vd,
-                int(heading_deg * 100) % 36000))
-            groundspeed, alt_m, climb = g.vel * 0.01, alt_mm * 1e-3, -g.vd * 0.01
-        else:
-            groundspeed, alt_m, climb = 0.0, 0.0, 0.0
-        c = self._controls
-        throttle = int(round(100.0 * sum(c[i] for i in self._throttle_indices)
-                             / max(len(self._throttle_indices), 1)))
-        out += pack_message(mav, mav.vfr_hud_encode(e.airspeed_mps, groundspeed, int(heading_deg) % 360,
-                                                    min(max(throttle, 0), 100), alt_m, climb))
-        return out
-
 
 def _now_usec() -> int:
     return int(time.time() * 1e6)
-
-
-def _split_frames(data: bytes) -> list[bytes]:
-    """Frames of a concatenation we packed ourselves (MAVLink 2, unsigned)."""
-    out = []
-    i = 0
-    while i < len(data):
-        n = 12 + data[i + 1]
-        out.append(data[i:i + n])
-        i += n
-    return out
