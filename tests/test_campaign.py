@@ -218,7 +218,9 @@ def test_a_worker_killed_and_the_scheduler_lost_mid_campaign_lose_no_run(tmp_pat
                                                       if str(k).startswith("run-")], 180, campaign)
             os.kill(victim_pid, signal.SIGKILL)
             killed_key = str(busy[0])[len("run-"):]
-        _until("6 rows on disk", lambda: len(Store(out).keys()) >= 6, 240, campaign)
+        # the killed run, flown again on another worker, has its row; then the scheduler goes too
+        _until("the killed run's row and 6 rows on disk",
+               lambda: killed_key in (keys := Store(out).keys()) and len(keys) >= 6, 240, campaign)
         os.killpg(scheduler.pid, signal.SIGKILL)
         assert campaign.wait(timeout=120) == 3, (tmp_path / "campaign1.log").read_text()[-3000:]
         first = Store(out).keys()
