@@ -168,7 +168,7 @@ class FlightNode:
         self.design = design
         observer = observer or stack.estimators[0]
         self.observer_kind = observer
-        self.controller = stack.controller(design, observer, law)
+        self.controller = stack.supervised(stack.controller(design, observer, law), design)
         self.shadow = None
         self.rows: list[tuple] | None = None
         self._pending: tuple | None = None
@@ -180,6 +180,7 @@ class FlightNode:
         self._sensors = stack.sensors
         self._fixes: list[Any] = [None, None, None]     # GPS, mocap, battery since the last sample
         self._sensor_usec = 0                           # the last HIL_SENSOR's time
+        self._answered_usec = -1                        # the last HIL_SENSOR answered
         self._schedule = stack.schedule(design, self.scenario) if self.scenario is not None else None
         self._to_wire = encoder(airframe.wire_channels)
         self._failsafe = airframe.failsafe
@@ -271,7 +272,8 @@ class FlightNode:
         meta = {"exit_code": code, "reason": reason, "observer": self.observer_kind, "law": self.law,
                 "shadow": self.shadow.kind if self.shadow else None, "scenario": self.options.scenario,
                 "samples": self.samples, "rejected_samples": self.controller.rejected_samples,
-                "scenario_left_s": self.scenario_left_s}
+                "events": [e.as_dict() for e in self.controller.events],
+                "failsafe": self.controller.failsafe, "scenario_left_s": self.scenario_left_s}
         try:
             record.write_record(self.options.record, self.stack.node_record_columns,
                                 self.rows or [], meta)
@@ -396,12 +398,12 @@ class FlightNode:
         if m.fields_updated & (UPDATED_ACCEL | UPDATED_GYRO) == UPDATED_ACCEL | UPDATED_GYRO:
             rejected = ctl.rejected_samples
             try:
-                cmd = ctl.command((m.xacc, m.yacc, m.zacc), (m.xgyro, m.ygyro, m.zgyro))
+                cmd = ctl.command((m.xacc, m.yacc, m.zacc), (m.xgyro, m.ygyro, m.zgyro), t_s)
                 used = ctl.rejected_samples == rejected
             except ValueError:  # a non-finite first sample: nothing to hold yet
                 cmd = None
-        else:  # no new IMU data in this frame: hold the last command
-            cmd = ctl.last_command
+        else:  # no new IMU data in this frame (a dropout): hold the last command
+            cmd = ctl.missed_sample(t_s)
         if m.fields_updated & UPDATED_DIFF_PRESSURE:  # a pitot: for the update after this answer
             ctl.air_data(AirData(m.diff_pressure, m.abs_pressure, m.temperature))
         override = self._override
@@ -410,8 +412,10 @@ class FlightNode:
             # estimator is told what was applied
             cmd = override(ctl)
             ctl.applied(cmd)
-        if recording:  # recorded once the command is on its way (off the lockstep path)
+        # a repeated (or late) sample is answered, not recorded again: the record is one row a tick
+        if recording and t_usec > self._answered_usec:  # recorded once the command is on its way
             self._pending = (m, est, engaged, cmd, used)
+        self._answered_usec = max(self._answered_usec, t_usec)
         self.samples += 1
         c = self._controls
         if cmd is None or self._disarmed:

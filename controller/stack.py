@@ -56,7 +56,10 @@ class FlightStack(ABC):
       ``controller.flight_controller.AIDING_SENSORS``; empty: the IMU alone, and no aiding is
       sampled, decoded or passed);
     * ``comparison``: what ``flightnode compare`` flies side by side, label -> (law, pitot
-      fitted), the first the reference, over ``comparison_scenarios``.
+      fitted), the first the reference, over ``comparison_scenarios``;
+    * ``envelope_claims``: the beginnings of the names of its claims that say the aircraft
+      stayed in its envelope (a flight that fails others but holds these and ends in the
+      documented failsafe survived its fault).
 
     A law's own parameters, its tuning and the comparison of laws are optional (``law_report``,
     ``tune``, ``compare``): a stack without them refuses the commands in one line.
@@ -73,6 +76,7 @@ class FlightStack(ABC):
     sensors: frozenset[str] = frozenset()
     comparison: Mapping[str, tuple[str, bool]] = MappingProxyType({})
     comparison_scenarios: tuple[str, ...] = ()
+    envelope_claims: tuple[str, ...] = ("completed and finite",)
 
     # --- design ---------------------------------------------------------------------------------
     @abstractmethod
@@ -146,6 +150,18 @@ class FlightStack(ABC):
         if chosen not in self.laws:
             raise InputError(f"law {chosen!r}: one of {', '.join(self.laws)}")
         return chosen
+
+    def monitor(self, design: Any) -> Any:
+        """The airframe's monitor of its own flight (``controller.health``: what its estimates
+        and commands show of a fault, and the reaction), or None."""
+        return None
+
+    def supervised(self, controller: FlightController, design: Any) -> FlightController:
+        """``controller`` with the IMU's checks and the airframe's monitor attached
+        (``controller.health``), as both drivers fly it."""
+        from controller.health import ImuHealth
+        controller.supervise(ImuHealth(self.imu_rate_hz(design)), self.monitor(design))
+        return controller
 
     @abstractmethod
     def telemetry(self, estimate: Any) -> Telemetry:

@@ -1,4 +1,5 @@
-"""The ``flightnode`` command line: trim, design, fly, tune, compare, plant, node, sitl, bench.
+"""The ``flightnode`` command line: trim, design, fly, tune, compare, campaign, plant, node, sitl,
+bench.
 
 Every user error (unknown airframe or scenario, malformed parameter, infeasible flight condition,
 bad option, a design file that does not match) ends in one line naming the cause and exit code
@@ -18,6 +19,7 @@ from pathlib import Path
 from common.errors import InputError
 from flightnode.args import add_airframe, add_position
 from flightnode.compare import add_compare
+from flightnode.campaign.cli import add_campaign
 from flightnode.fly import add_fly
 from flightnode.mavlink_cli import add_subcommands
 from flightnode.tune import add_tune
@@ -99,6 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_fly(sub)
     add_tune(sub)
     add_compare(sub)
+    add_campaign(sub)
     add_subcommands(sub)
     return parser
 

@@ -15,7 +15,10 @@ from typing import Any
 
 from aircraft.scenario import TURBULENCE_LEVELS
 from common.errors import InputError
-from flightnode.args import add_airframe, add_position, position_of, positive_float, positive_int
+from flightnode.args import (
+    add_airframe, add_plant_errors, add_position, plant_errors, plant_errors_of_json, position_of,
+    positive_float, positive_int,
+)
 from link.contract import EXIT_USAGE
 
 
@@ -158,6 +161,9 @@ def _add_world(p: argparse.ArgumentParser) -> None:
     p.add_argument("--pitot", action="store_true",
                    help="fit a pitot-static probe: HIL_SENSOR carries its differential pressure "
                         "(1 Pa noise, with the barometer at 50 Hz)")
+    add_plant_errors(p)
+    # what a parent process (``fly``) hands over exactly: WorldOptions' errors and faults as JSON
+    p.add_argument("--plant-errors-json", default=None, help=argparse.SUPPRESS)
 
 
 def _world_options(args: argparse.Namespace):
@@ -172,7 +178,9 @@ def _world_options(args: argparse.Namespace):
                         seed=args.seed, initial_deviation=world.initial_deviation if world else (),
                         altitude_m=world.altitude_m if world else None,
                         position_source=position_of(find_airframe(args.airframe), sc, args.position),
-                        pitot=args.pitot)
+                        pitot=args.pitot,
+                        **(plant_errors(args) if args.plant_errors_json is None
+                           else plant_errors_of_json(args.plant_errors_json)))
 
 
 def _say(text: str, stream=sys.stdout) -> None:
@@ -323,6 +331,8 @@ def _judge(args: argparse.Namespace, scenario: Any, position: str, plant_record:
 def cmd_bench(args: argparse.Namespace) -> int:
     from flightnode.bench import main as bench_main
     argv = ["--airframe", args.airframe, "--duration", str(args.duration), "--repeat", str(args.repeat)]
+    if args.campaign:
+        argv += ["--campaign", args.campaign]
     return bench_main(argv + (["--json"] if args.json else []))
 
 
@@ -375,10 +385,13 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_sitl)
 
     p = sub.add_parser("bench", help="real-time factors of the lockstep loop, its floor, in-process; "
-                                     "start-up times")
+                                     "start-up times; a campaign's runs per minute on 1 and 2 workers")
     p.add_argument("--airframe", default="wing", help="the airframe flown (default wing)")
     p.add_argument("--duration", type=positive_float, default=60.0, metavar="S", help="simulated seconds (60)")
     p.add_argument("--repeat", type=positive_int, default=5,
                    help="lockstep-and-floor pairs, and in-process runs; medians reported (5)")
+    p.add_argument("--campaign", default=None, metavar="FILE",
+                   help="instead: the campaign's runs per minute on a local cluster of 1 worker and of "
+                        "one per core, in turns, --repeat rounds")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)

@@ -93,6 +93,8 @@ class WingStack(FlightStack):
     comparison = MappingProxyType({"ours": ("ours", False), "px4": ("px4", False),
                                    "px4 + pitot": ("px4", True)})
     comparison_scenarios = ("steps", "gusts", "paper")
+    envelope_claims = ("completed and finite", "alpha stays below the stall", "airspeed stays above",
+                       "stays above the ground")
 
     # --- design ---------------------------------------------------------------------------------
     def design_options(self, method: str | None = None, airspeed_mps: float | None = None,
@@ -163,6 +165,10 @@ class WingStack(FlightStack):
         if colon and not chosen.startswith("px4"):
             raise InputError(f"law {law!r}: only the px4 laws take :NAME=VALUE,... PX4 parameters")
         return chosen + colon + overrides
+
+    def monitor(self, design: Design) -> Any:
+        from controller.wing.health import WingMonitor
+        return WingMonitor(design)
 
     def telemetry(self, e: Any) -> Telemetry:
         """The observer's attitude and rates and its airspeed û; no heading (the observer has
