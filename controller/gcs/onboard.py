@@ -241,7 +241,10 @@ class Onboard:
         if node._override is None:
             return False
         old = node.controller
-        node.controller = new = node.stack.controller(node.design, node.observer_kind, node.law)
+        new = node.stack.supervised(node.stack.controller(node.design, node.observer_kind, node.law),
+                                    node.design)
+        new.events[:0] = old.events   # what the node said stays in its record
+        node.controller = new
         new.set_reference(old.reference)
         new.last_command = old.last_command
         self.profile.apply_live(node.design, new, self.params.values)
@@ -266,7 +269,7 @@ class Onboard:
         node = self.node
         try:
             design = read_design(Path(sw.path), node.airframe, node.stack)
-            ctl = node.stack.controller(design, sw.estimator, node.law)
+            ctl = node.stack.supervised(node.stack.controller(design, sw.estimator, node.law), design)
             self.ready = (sw, design, ctl, None)
         except Exception as exc:   # anything that stops the build refuses the switch
             self.ready = (sw, None, None, f"{type(exc).__name__}: {exc}")
@@ -285,6 +288,7 @@ class Onboard:
         old = node.controller
         before = old.command_ahead
         self.profile.transfer(old, new)
+        new.events[:0] = old.events   # what the node said stays in its record
         self.profile.apply_live(design, new, sw.values)
         after = new.command_ahead
         step: tuple[float, ...] = ()
