@@ -15,13 +15,14 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
 from aircraft.registry import find_airframe
+from common.frames import attitude_quaternion
 from controller.design_store import obtain_design
 from controller.gcs import px4
 from controller.gcs.commander import Commander, vehicle_parameters
 from controller.gcs.messages import Snapshot
 from controller.gcs.profile import CENTRED, Sticks
 from controller.quad.gcs import PROFILE
-from controller.quad.law import PositionReference, QuadReference
+from controller.quad.law import AttitudeReference, PositionReference, QuadReference
 from gcs_client import Gcs, Session
 
 
@@ -85,6 +86,53 @@ def test_setpoints_sticks_and_the_failsafe_land_where_it_is(design):
     assert hold == QuadReference("position", PositionReference(0.4, 0.2, -1.2, 0.3))
 
 
+def test_stabilized_altitude_and_attitude_setpoints_map_to_the_attitude_entry(design):
+    """PX4's MC Stabilized (MANUAL the same), Altitude, and SET_ATTITUDE_TARGET with its
+    type_mask, to the law's attitude references."""
+    mav = mavlink2.MAVLink(None)
+    values = _values()
+    tilt, weight = values["STAB_TILT_MAX"], design.params.weight_n
+    full = design.params.weight_n + design.altitude.u_max_n
+    stab, manual, alt = (PROFILE.mode(main, 0) for main in (px4.MAIN_STABILIZED, px4.MAIN_MANUAL,
+                                                              px4.MAIN_ALTCTL))
+    for mode in (stab, manual):
+        centred = PROFILE.stick_reference(design, CENTRED, values, mode)
+        assert centred == QuadReference("attitude", AttitudeReference(0.0, 0.0, weight, None, 0.0))
+        # stick forward and right: nose down, right wing down; full throttle, half yaw right
+        got = PROFILE.stick_reference(design, Sticks(1.0, 0.5, 1.0, 0.5), values, mode).target
+        assert (got.phi_rad, got.theta_rad, got.thrust_n, got.yaw_rad, got.yaw_rate_radps) == pytest.approx(
+            (0.5 * tilt, -tilt, full, None, 0.5 * values["STAB_YAWR_MAX"]))
+        assert PROFILE.stick_reference(design, Sticks(0, 0, 0.25, 0), values, mode).target.thrust_n == \
+            pytest.approx(0.5 * weight)
+    hold = PROFILE.stick_reference(design, Sticks(0.0, 0.0, 0.55, 0.0), values, alt).target
+    assert hold.thrust_n is None and hold.vd_mps == 0.0                 # the centre band holds
+    up = PROFILE.stick_reference(design, Sticks(0.0, 0.0, 1.0, 0.0), values, alt).target
+    assert up.vd_mps == pytest.approx(-values["ALT_STICK_VZ"])            # full throttle: climb
+    assert PROFILE.stick_reference(design, CENTRED, values, PROFILE.mode(px4.MAIN_POSCTL, 0)).mode == "position"
+
+    def setpoint(mask: int, roll: float, pitch: float, yaw: float, thrust: float = 0.5,
+                 rates=(0.0, 0.0, 0.0), q=None):
+        q = list(attitude_quaternion(roll, pitch, yaw)) if q is None else q
+        return mav.set_attitude_target_encode(0, 1, 1, mask, q, *rates, thrust)
+    got = PROFILE.offboard_reference(design, setpoint(7, 0.1, -0.2, 1.0, 0.4), None, values)
+    assert got.mode == "attitude"
+    assert (got.target.phi_rad, got.target.theta_rad, got.target.yaw_rad, got.target.thrust_n) == \
+        pytest.approx((0.1, -0.2, 1.0, 0.4 * full))
+    # the tilt clipped to STAB_TILT_MAX; thrust ignored: the last kept (none: the hover's)
+    clipped = PROFILE.offboard_reference(design, setpoint(7 | 64, 0.9, 0.0, 0.0, 7.0), got, values).target
+    assert clipped.phi_rad == pytest.approx(tilt) and clipped.thrust_n == got.target.thrust_n
+    assert PROFILE.offboard_reference(design, setpoint(7 | 64, 0, 0, 0), None, values).target.thrust_n == weight
+    assert PROFILE.offboard_reference(design, setpoint(0, 0.1, 0, 0), None, values).mode == "attitude"  # zero rates
+    for bad, why in ((setpoint(0, 0.1, 0, 0, rates=(0.0, 0.0, 0.3)), "body rates are not flown"),
+                     (setpoint(128, 0, 0, 0, rates=(0.5, 0, 0)), "ACRO"),
+                     (setpoint(7, 0, 0, 0, q=[0, 0, 0, 0]), "quaternion"),
+                     (setpoint(7, 0, 0, 0, q=[math.nan, 0, 0, 0]), "quaternion"),
+                     (setpoint(7, 0, 0, 0, 1.5), "not in 0..1"),
+                     (setpoint(7 | 32, 0, 0, 0), "thrust_body"),
+                     (setpoint(7, 0, 0, 0, math.nan), "not in 0..1")):
+        assert why in PROFILE.offboard_reference(design, bad, None, values)
+
+
 def design_law_hold(design) -> QuadReference:
     return QuadReference("position", PositionReference(0.0, 0.0, -design.options.hover_height_m))
 
@@ -96,13 +144,24 @@ def _estimate_at(design, north: float, east: float, down: float, psi: float):
     return QuadState(nav, DragEstimate(0, 0, 0, 0), TiltEstimate(0, 0), 3.8, True)
 
 
-def test_the_commander_disarms_on_the_floor_without_force_and_refuses_attitude_modes(design):
+def test_the_commander_disarms_on_the_floor_without_force_and_flies_the_stick_modes(design):
     now = [0.0]
     said: list[str] = []
     c = Commander(PROFILE, design, _values(), None, lambda _, t: said.append(t), lambda: now[0])
     assert c.mode.name == "POSCTL" and c.armed
-    for main in (px4.MAIN_MANUAL, px4.MAIN_STABILIZED, px4.MAIN_ALTCTL):
-        assert c.set_mode(1, main, 0)[0] == px4.RESULT_DENIED
+    assert c.set_mode(1, px4.MAIN_ACRO, 0)[0] == px4.RESULT_DENIED
+    for main, name in ((px4.MAIN_MANUAL, "MANUAL"), (px4.MAIN_ALTCTL, "ALTCTL"),
+                       (px4.MAIN_STABILIZED, "STABILIZED")):
+        assert c.set_mode(1, main, 0) == (px4.RESULT_ACCEPTED, f"mode {name}")
+        assert c.directive().reference.mode == "attitude"
+    c.on_sticks(Sticks(0.0, 0.0, 0.5, 0.0))
+    now[0] += 0.6   # sticks lost in Stabilized: hold where it is and land
+    c.on_snapshot(Snapshot(0.0, 5.0, 1250, True, _estimate_at(design, 0.3, 0.1, -1.0, 0.2),
+                           c.directive().reference, None, None, 0, 0, 0))
+    c.tick()
+    assert c.failsafe == "sticks lost"
+    assert c.directive().reference == QuadReference("land", PositionReference(0.3, 0.1, 0.0, 0.2))
+    assert c.set_mode(1, px4.MAIN_POSCTL, 0)[0] == px4.RESULT_ACCEPTED
     from controller.quad.law import MOTORS_OFF
     air = _estimate_at(design, 0, 0, -1.0, 0)
     c.on_snapshot(Snapshot(0.0, 5.0, 1250, True, air, design_law_hold(design), None, None, 0, 0, 0))

@@ -916,3 +916,42 @@ def test_design_summary_has_every_number(design):
 
     walk(design)
     assert seen <= set(DESIGN_TYPES)
+
+
+def test_attitude_entry_flies_tilt_steps_heading_and_climb_rates(params, design):
+    """The cascade's attitude entry (Stabilized's and Altitude's, offboard attitudes) on the
+    same digital attitude loops: from a position hold, a roll and pitch step with the thrust
+    that keeps the weight: the angles follow as the loops' reference model (rise ~0.15 s; the
+    rotor drag's moment, growing with the speed, holds them some 6 % short) and it accelerates
+    north (nose down) and east (right wing down); then level, a heading rate
+    and a climb rate (the altitude PD on a moving height), then the height held."""
+    from controller.quad.law import AttitudeReference
+    law = PositionCascadeLaw(design)
+    plant = RigidQuad(params)
+    phi_r, theta_r = 0.1, -0.15
+    tilt = AttitudeReference(phi_r, theta_r, params.weight_n / (math.cos(phi_r) * math.cos(theta_r)))
+    refs = ((0.5, PositionReference(0.0, 0.0, 0.0)), (2.0, tilt),
+            (3.0, AttitudeReference(0.0, 0.0, None, None, 0.5, -0.5)),
+            (4.5, AttitudeReference(0.0, 0.0, None, None, 0.0, 0.0)))
+
+    def fn(t, pl):
+        ref = next(r for end, r in refs if t < end)
+        return law.advance_and_command(pl.truth(), ref, pl.terminal_v)
+
+    log = fly(plant, fn, 4.5)
+    t = np.array([row[0] for row in log])
+    x = np.array([row[1] for row in log])
+    euler = np.array([quat_to_euler(row[1][6:10]) for row in log])
+    step = (t >= 0.5) & (t < 2.0)
+    for axis, ref in ((0, phi_r), (1, theta_r)):
+        m = step_metrics(t[step] - 0.5, euler[step, axis], ref, settle_band=0.1)
+        assert m.rise_s < 0.25 and m.overshoot_pct < 5.0 and m.settling_s < 0.5, (axis, m)
+    at = lambda s: int(round(s / DT)) - 1   # noqa: E731
+    vn, ve, vd = x[at(2.0), 3:6]
+    assert vn > 0.5 and ve > 0.3 and abs(vd) < 0.1, (vn, ve, vd)
+    assert abs(euler[at(2.0), 2]) < 0.01                                  # the heading held
+    climb = -(x[at(3.0), 2] - x[at(2.5), 2]) / 0.5
+    turn = (euler[at(3.0), 2] - euler[at(2.5), 2]) / 0.5
+    assert climb == pytest.approx(0.5, abs=0.05) and turn == pytest.approx(0.5, abs=0.05)
+    held = -x[at(3.5):at(4.5), 2]
+    assert np.ptp(held) < 0.03

@@ -129,7 +129,8 @@ class Commander:
             return "law", self.offboard_reference, None
         if kind == KIND_HOLD:
             return "law", self._hold(), None
-        return "law", self.profile.stick_reference(self.design, self.sticks or CENTRED, self.values), None
+        return "law", self.profile.stick_reference(self.design, self.sticks or CENTRED, self.values,
+                                                   self.mode), None
 
     def _hold(self) -> Any:
         """The failsafe's reference, made once when it starts: from the reference the law was

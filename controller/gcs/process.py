@@ -57,7 +57,7 @@ RETRY_WINDOW_S = 3.0
 PARAMS_PER_PASS = 20          # the parameter list streamed to a client, per loop pass
 DESIGN_TIMEOUT_S = 180.0
 MIN_INTERVAL_S = 0.005        # SET_MESSAGE_INTERVAL: at most 200 Hz
-SAY_EVERY_S = 5.0             # a refused-write STATUSTEXT at most this often per client
+SAY_EVERY_S = 5.0             # a refusal's STATUSTEXT at most this often per client and kind
 INT16_MAX = 32767
 
 # PARAM_ERROR codes (common.xml MAV_PARAM_ERROR)
@@ -299,6 +299,8 @@ class Link:
                 if isinstance(ref, str):
                     self.counts["ignored_setpoints"] += 1
                     log.debug("gcs: %s ignored: %s", kind, ref)
+                    self._say_at_most_every(client, (client.endpoint, client.address, kind),
+                                            f"{kind} ignored: {ref}")
                 else:
                     self.commander.on_offboard(ref)
 
@@ -326,12 +328,16 @@ class Link:
             self._param_error(client, msg.param_id, -1, PARAM_ERROR_PERMISSION_DENIED)
         elif kind in MISSION_MESSAGES:
             self.missions.handle(client, msg, False)
-        key = (client.endpoint, client.address, signed)
+        self._say_at_most_every(client, (client.endpoint, client.address, signed),
+                                f"signing is on: {kind} with {why} refused (writes need the key)")
+
+    def _say_at_most_every(self, client: Client, key: tuple, text: str) -> None:
+        """A warning to the client, at most once each SAY_EVERY_S per ``key`` (a stream of the
+        same refused message is said, not echoed at its rate)."""
         now = self._clock()
         if now - self._said_refusal.get(key, -math.inf) >= SAY_EVERY_S:
             self._said_refusal[key] = now
-            self._to(client, px4.SEVERITY_WARNING,
-                     f"signing is on: {kind} with {why} refused (writes need the key)")
+            self._to(client, px4.SEVERITY_WARNING, text)
 
     # --- parameters --------------------------------------------------------------------------
     def _param_request_list(self, client: Client, msg: Any) -> None:

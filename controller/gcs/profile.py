@@ -165,8 +165,10 @@ class GcsProfile(ABC):
 
     # --- references and commands -------------------------------------------------------------
     @abstractmethod
-    def stick_reference(self, design: Any, sticks: Sticks, values: Mapping[str, float]) -> Any:
-        """The law's reference the sticks ask for in a stabilized mode."""
+    def stick_reference(self, design: Any, sticks: Sticks, values: Mapping[str, float],
+                        mode: ModeSpec | None = None) -> Any:
+        """The law's reference the sticks ask for in the stabilized ``mode`` (None: the
+        airframe's first)."""
 
     @abstractmethod
     def offboard_reference(self, design: Any, msg: Any, current: Any,

@@ -1,27 +1,45 @@
 """The quadrotor's side of the ground-station link (``controller.gcs.profile``).
 
-Modes (PX4's multicopter names and encoding), all on the cascade's position references:
-POSCTL (Position, the stick mode it starts in: the sticks move the hover point, pitch stick
-north, roll stick east, throttle the height, yaw stick the heading, each within its span;
-centred sticks hover at the take-off point, exactly what a node without a ground station
-flies); OFFBOARD (SET_POSITION_TARGET_LOCAL_NED: a position in MAV_FRAME_LOCAL_NED, its yaw
-when not ignored); AUTO.LOITER (Hold: the position and heading where it is); AUTO.LAND (Land:
-hold the position and descend, the motors cut on the floor: the failsafe's flight);
-AUTO.MISSION while a scenario flies. The sticks lost, the offboard setpoints lost or every
-ground station lost: it holds its position and descends to land. Disarmed, the motors stop;
-landed (on the floor, motors off) it disarms without the force code, and arming there takes off
-to the mode's reference.
+Modes (PX4's multicopter names and encoding), on the cascade's position references or its
+attitude entry:
 
-Its law flies positions (paper 001's cascade; the velocity laws of paper 002 take velocity
-references that no ground-station mode gives, so a node flying one has no ground-station
-modes but the scenario's and the failsafe's): there is no attitude or thrust stick mode
-(MANUAL, STABILIZED, ALTCTL, ACRO: refused as not the quadrotor's).
+* POSCTL (Position, the stick mode it starts in: the sticks move the hover point, pitch stick
+  north, roll stick east, throttle the height, yaw stick the heading, each within its span;
+  centred sticks hover at the take-off point, exactly what a node without a ground station
+  flies);
+* STABILIZED (PX4's MC Stabilized: roll and pitch sticks the roll and pitch angles within
+  STAB_TILT_MAX, yaw stick the heading rate within STAB_YAWR_MAX, throttle the collective
+  thrust, its centre the hover thrust, 0 none, 1 the full thrust); MANUAL the same, as PX4
+  flies a multicopter's Manual;
+* ALTCTL (Altitude: the sticks set the tilt and the heading rate as in Stabilized, the throttle
+  the climb rate within ALT_STICK_VZ, the height held with the throttle within 0.1 of its centre);
+* OFFBOARD: SET_POSITION_TARGET_LOCAL_NED (a position in MAV_FRAME_LOCAL_NED, its yaw when not
+  ignored) or SET_ATTITUDE_TARGET (the quaternion's roll, pitch and heading, roll and pitch
+  within STAB_TILT_MAX; thrust 0..1 of the full thrust, or with bit 6 the last thrust kept (the
+  hover thrust when none); body rates are not flown: a setpoint giving non-zero ones, no
+  attitude, or thrust_body (bit 5) is refused, said in a STATUSTEXT);
+* AUTO.LOITER (Hold: the position and heading where it is); AUTO.LAND (Land: hold the position
+  and descend, the motors cut on the floor: the failsafe's flight); AUTO.MISSION while a
+  scenario flies.
+
+The sticks lost, the offboard setpoints lost or every ground station lost: it holds its
+(estimated) position and descends to land, from any of these modes. Disarmed, the motors stop;
+landed (on the floor, motors off) it disarms without the force code, and arming there takes off
+to the mode's reference. A mode switch changes the law's reference only: its states carry on.
+
+The thrust's unit (1: ``full_thrust_n``) is the four rotors' full thrust on the design's
+battery, as PX4 normalises it with its battery compensation: the thrust asked does not fall
+with the battery's voltage, until the motors saturate.
+
+The velocity laws of paper 002 take velocity references that no ground-station mode gives, so
+a node flying one has no ground-station modes but the scenario's and the failsafe's. ACRO
+(body rates) is not a mode of the quadrotor.
 
 Parameters: the design's (``QuadDesignOptions``: the attitude loops' poles, the altitude and
 position PDs, the velocity laws' gains, the attitude filter's gains, the barometer, the hover
 height and the landing detector), a change of which re-designs the laws and the estimator, the
 estimator kind (EST_KIND, a rebuild with its state carried over) and the stick spans of
-Position.
+Position, Stabilized and Altitude.
 """
 
 from __future__ import annotations
@@ -43,7 +61,9 @@ from controller.gcs.profile import (
 )
 from controller.quad.design import AxisDesign, QuadDesign, QuadDesignOptions
 from controller.quad.estimator import ESTIMATORS, QuadState, QuadStateEstimator
-from controller.quad.law import MOTORS_OFF, MotorCommand, PositionReference, QuadFlightLaw, QuadReference
+from controller.quad.law import (
+    MOTORS_OFF, AttitudeReference, MotorCommand, PositionReference, QuadFlightLaw, QuadReference,
+)
 from observer.quad import wrap_pi
 
 _O = QuadDesignOptions()
@@ -52,6 +72,14 @@ _KINDS = dict(enumerate(ESTIMATORS))
 _IGNORE_POSITION = 1 | 2 | 4
 _IGNORE_YAW = 1024
 _FRAME_LOCAL_NED = 1
+#: SET_ATTITUDE_TARGET type_mask bits (common.xml ATTITUDE_TARGET_TYPEMASK): 1 = ignore, but
+#: THRUST_BODY_SET (1: thrust_body instead of thrust)
+_IGNORE_RATES = (1, 2, 4)
+_THRUST_BODY_SET = 32
+_IGNORE_THROTTLE = 64
+_IGNORE_ATTITUDE = 128
+#: Altitude's throttle band about the centre that holds the height (PX4's MPC_HOLD_DZ default)
+_ALT_HOLD_BAND = 0.1
 #: how far an offboard position may be from the home point (a flying room's size, m)
 _OFFBOARD_REACH_M = 50.0
 
@@ -116,15 +144,45 @@ def _specs() -> list[ParamSpec]:
                   MODE),
         ParamSpec("POS_STICK_YAW", "float", math.pi / 2, 0.0, math.pi, "rad",
                   "Position: the heading at full yaw stick (clockwise from north)", MODE),
+        ParamSpec("STAB_TILT_MAX", "float", 0.35, 0.05, 0.5, "rad",
+                  "Stabilized, Altitude and offboard attitudes: the roll (pitch) angle of full "
+                  "roll (pitch) stick, the largest an attitude setpoint is flown with", MODE),
+        ParamSpec("STAB_YAWR_MAX", "float", 1.0, 0.0, 3.0, "rad/s",
+                  "Stabilized and Altitude: the heading rate at full yaw stick", MODE),
+        ParamSpec("ALT_STICK_VZ", "float", 0.5, 0.0, 2.0, "m/s",
+                  "Altitude: the climb (sink) rate at full (zero) throttle", MODE),
     ]
+
+
+def full_thrust_n(design: QuadDesign) -> float:
+    """Thrust 1 of the sticks and of SET_ATTITUDE_TARGET: the four rotors' full thrust on the
+    design's battery (the altitude limiter's top)."""
+    return design.params.weight_n + design.altitude.u_max_n
+
+
+def _stick_thrust_n(design: QuadDesign, throttle: float) -> float:
+    """Stabilized's throttle: 0 no thrust, the centre the weight (hover), 1 the full thrust,
+    linear between (PX4's MPC_THR_CURVE 0, its centre the hover thrust)."""
+    weight = design.params.weight_n
+    if throttle <= 0.5:
+        return 2.0 * throttle * weight
+    return weight + (2.0 * throttle - 1.0) * (full_thrust_n(design) - weight)
 
 
 class QuadGcsProfile(GcsProfile):
     modes = (
         ModeSpec("POSCTL", px4.MAIN_POSCTL, 0, KIND_STABILIZED,
                  "the sticks move the hover point (centred: the take-off point)"),
+        ModeSpec("STABILIZED", px4.MAIN_STABILIZED, 0, KIND_STABILIZED,
+                 "the sticks set the roll and pitch angles, the heading rate and the thrust"),
+        ModeSpec("MANUAL", px4.MAIN_MANUAL, 0, KIND_STABILIZED,
+                 "PX4's multicopter Manual: Stabilized"),
+        ModeSpec("ALTCTL", px4.MAIN_ALTCTL, 0, KIND_STABILIZED,
+                 "the sticks set the roll and pitch angles and the heading rate, the throttle the "
+                 "climb rate; the height held"),
         ModeSpec("OFFBOARD", px4.MAIN_OFFBOARD, 0, KIND_OFFBOARD,
-                 "SET_POSITION_TARGET_LOCAL_NED sets the position (and heading) to hold"),
+                 "SET_POSITION_TARGET_LOCAL_NED sets the position (and heading) to hold, "
+                 "SET_ATTITUDE_TARGET the attitude and the thrust"),
         ModeSpec("AUTO.LOITER", px4.MAIN_AUTO, px4.SUB_AUTO_LOITER, KIND_HOLD,
                  "PX4's Hold: the position and heading where it is"),
         ModeSpec("AUTO.LAND", px4.MAIN_AUTO, px4.SUB_AUTO_LAND, KIND_HOLD,
@@ -134,7 +192,7 @@ class QuadGcsProfile(GcsProfile):
                  "a scenario flies its references", selectable=False,
                  refusal="flying a mission is the next step: a mission is stored, not flown yet"),
     )
-    offboard_messages = ("SET_POSITION_TARGET_LOCAL_NED",)
+    offboard_messages = ("SET_POSITION_TARGET_LOCAL_NED", "SET_ATTITUDE_TARGET")
 
     # --- parameters --------------------------------------------------------------------------
     def parameters(self) -> tuple[ParamSpec, ...]:
@@ -271,7 +329,20 @@ class QuadGcsProfile(GcsProfile):
         controller.discard_ahead()
 
     # --- references and commands -------------------------------------------------------------
-    def stick_reference(self, design: QuadDesign, sticks: Sticks, values: Mapping[str, float]) -> QuadReference:
+    def stick_reference(self, design: QuadDesign, sticks: Sticks, values: Mapping[str, float],
+                        mode: ModeSpec | None = None) -> QuadReference:
+        if mode is not None and mode.main in (px4.MAIN_STABILIZED, px4.MAIN_MANUAL, px4.MAIN_ALTCTL):
+            tilt = float(values["STAB_TILT_MAX"])
+            # stick forward: nose down (theta < 0); stick right: roll right
+            phi, theta = sticks.roll * tilt, -sticks.pitch * tilt
+            yaw_rate = sticks.yaw * float(values["STAB_YAWR_MAX"])
+            if mode.main != px4.MAIN_ALTCTL:
+                return QuadReference("attitude", AttitudeReference(
+                    phi, theta, _stick_thrust_n(design, sticks.throttle), None, yaw_rate))
+            lever = sticks.throttle - 0.5
+            band = math.copysign(max(abs(lever) - _ALT_HOLD_BAND, 0.0), lever) / (0.5 - _ALT_HOLD_BAND)
+            return QuadReference("attitude", AttitudeReference(
+                phi, theta, None, None, yaw_rate, -band * float(values["ALT_STICK_VZ"])))
         h = design.options.hover_height_m
         if sticks == (0.0, 0.0, 0.5, 0.0):   # centred: exactly the take-off to the hover point
             return QuadReference("position", PositionReference(0.0, 0.0, -h))
@@ -283,6 +354,8 @@ class QuadGcsProfile(GcsProfile):
 
     def offboard_reference(self, design: QuadDesign, msg: Any, current: Any,
                            values: Mapping[str, float]) -> QuadReference | str:
+        if msg.get_type() == "SET_ATTITUDE_TARGET":
+            return self._attitude_setpoint(design, msg, current, values)
         if msg.get_type() != "SET_POSITION_TARGET_LOCAL_NED":
             return f"{msg.get_type()} is not a setpoint of the quadrotor"
         if msg.coordinate_frame != _FRAME_LOCAL_NED:
@@ -302,6 +375,40 @@ class QuadGcsProfile(GcsProfile):
                 return "yaw is not finite"
             yaw = wrap_pi(float(msg.yaw))
         return QuadReference("position", PositionReference(x, y, z, yaw))
+
+    def _attitude_setpoint(self, design: QuadDesign, msg: Any, current: Any,
+                           values: Mapping[str, float]) -> QuadReference | str:
+        mask = msg.type_mask
+        if mask & _IGNORE_ATTITUDE:
+            return ("no attitude (type_mask bit 7): body rates alone (ACRO) are not flown by the "
+                    "quadrotor")
+        rates = (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate)
+        if any(not mask & bit and rate != 0.0 for bit, rate in zip(_IGNORE_RATES, rates)):
+            return ("body rates are not flown, the attitude is: ignore them (type_mask bits 0-2) "
+                    "or send zeros")
+        w, x, y, z = (float(c) for c in msg.q)
+        norm = math.sqrt(w * w + x * x + y * y + z * z)
+        if not math.isfinite(norm) or norm < 1e-6:
+            return "the attitude quaternion is zero or not finite"
+        w, x, y, z = w / norm, x / norm, y / norm, z / norm
+        # the ZYX Euler angles of the body's attitude in the local NED frame
+        roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+        pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+        yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        lim = float(values["STAB_TILT_MAX"])
+        if mask & _IGNORE_THROTTLE:
+            kept = current.target if isinstance(current, QuadReference) else None
+            thrust_n = (kept.thrust_n if isinstance(kept, AttitudeReference) and kept.thrust_n is not None
+                        else design.params.weight_n)
+        elif mask & _THRUST_BODY_SET:   # not a field of the common dialect pymavlink parses
+            return "thrust_body (type_mask bit 5) is not taken: send thrust"
+        else:
+            thrust = float(msg.thrust)
+            if not (math.isfinite(thrust) and 0.0 <= thrust <= 1.0):
+                return f"thrust {thrust} is not in 0..1"
+            thrust_n = thrust * full_thrust_n(design)
+        return QuadReference("attitude", AttitudeReference(
+            min(max(roll, -lim), lim), min(max(pitch, -lim), lim), thrust_n, wrap_pi(yaw)))
 
     def hold_reference(self, design: QuadDesign, estimate: QuadState | None, current: Any,
                        mode: ModeSpec | None = None) -> QuadReference:
@@ -385,17 +492,28 @@ class QuadGcsProfile(GcsProfile):
         if isinstance(t, PositionReference):
             return (f"holding north {t.north_m:+.2f} m, east {t.east_m:+.2f} m, height "
                     f"{-t.down_m:.2f} m, heading {math.degrees(t.yaw_rad):+.0f} deg")
+        if isinstance(t, AttitudeReference):
+            heading = (f"heading rate {math.degrees(t.yaw_rate_radps):+.0f} deg/s" if t.yaw_rad is None
+                       else f"heading {math.degrees(t.yaw_rad):+.0f} deg")
+            lift = (f"climb rate {-t.vd_mps:+.2f} m/s" if t.thrust_n is None
+                    else f"thrust {t.thrust_n:.2f} N")
+            return (f"roll {math.degrees(t.phi_rad):+.1f} deg, pitch {math.degrees(t.theta_rad):+.1f} "
+                    f"deg, {heading}, {lift}")
         return f"{reference.mode} {t}"
 
     def follow(self, estimate: QuadState, reference: Any) -> str:
         n = estimate.nav
         t = reference.target if isinstance(reference, QuadReference) else None
+        def r(v: float) -> str:
+            return "-" if not math.isfinite(v) else f"{v:+.2f}"
+        if isinstance(t, AttitudeReference):
+            return (f"phi {math.degrees(n.phi_rad):+5.1f} ({math.degrees(t.phi_rad):+.1f}) deg  "
+                    f"theta {math.degrees(n.theta_rad):+5.1f} ({math.degrees(t.theta_rad):+.1f}) deg  "
+                    f"h {-n.down_m:5.2f} m  psi {math.degrees(n.psi_rad):+4.0f} deg")
         if isinstance(t, PositionReference):
             ref = (t.north_m, t.east_m, 0.0 if reference.mode == "land" else -t.down_m)
         else:
             ref = (math.nan,) * 3
-        def r(v: float) -> str:
-            return "-" if not math.isfinite(v) else f"{v:+.2f}"
         return (f"N {n.north_m:+6.2f} ({r(ref[0])}) m  E {n.east_m:+6.2f} ({r(ref[1])}) m  "
                 f"h {-n.down_m:5.2f} ({r(ref[2])}) m  psi {math.degrees(n.psi_rad):+4.0f} deg")
 

@@ -10,7 +10,10 @@
   ``synthesis.axis_law_command`` / ``axis_law_next`` in floats.
 * :class:`PositionCascadeLaw` — paper 001: the altitude PD with its thrust limits (section 3.5)
   and table 4.1's position PDs through roll and pitch, in 3-D (the horizontal errors in the
-  heading frame, a yaw hold), on the digital attitude loops.
+  heading frame, a yaw hold), on the digital attitude loops; its attitude entry
+  (:class:`AttitudeReference`: roll, pitch, a heading or a heading rate, the collective thrust
+  or a climb rate) flies the same loops without the position PDs (a multicopter's Stabilized,
+  Altitude and offboard attitude setpoints).
 * :class:`VelocityLaw` — paper 002: the traditional angle controller-observer (eq. 32-33) or
   the revisited one (section IV-D, designs #1 and #2) for the horizontal velocity, from the
   accelerometer through the rotor drag; the altitude and yaw as in the cascade.
@@ -263,6 +266,24 @@ class VelocityReference:
     vd_mps: float = 0.0
 
 
+@dataclass(frozen=True)
+class AttitudeReference:
+    """Roll and pitch angles (rad) flown by the attitude loops, with a heading and a thrust.
+
+    ``yaw_rad`` None: the heading reference moves at ``yaw_rate_radps`` from the one flown last
+    (the estimated heading when none was), as a yaw stick asks. ``thrust_n``: the collective
+    thrust (N) to the mixer, not corrected for the tilt (as PX4's Stabilized); None: the
+    altitude PD flies a height reference that moves at ``vd_mps`` (NED, down +) from the one
+    flown last (the estimated height when none was), never below the floor."""
+
+    phi_rad: float
+    theta_rad: float
+    thrust_n: float | None
+    yaw_rad: float | None = None
+    yaw_rate_radps: float = 0.0
+    vd_mps: float = 0.0
+
+
 class _Pending(NamedTuple):
     """What a command leaves for the states' advance over its period."""
 
@@ -406,20 +427,26 @@ class _LawBase:
 
 
 class PositionCascadeLaw(_LawBase):
-    """Paper 001 in 3-D: ``command(estimate, reference, battery voltage)``."""
+    """Paper 001 in 3-D: ``command(estimate, reference, battery voltage)``, the reference a
+    :class:`PositionReference` or, through the attitude entry, an :class:`AttitudeReference`."""
 
     def _reset_outer(self) -> None:
         self._tilt_ref: tuple[float, float] | None = None
+        self._down_ref: float | None = None
 
-    def _set_outer(self, state: tuple[float, float]) -> None:
-        self._tilt_ref = state
+    def _set_outer(self, state: tuple[tuple[float, float] | None, float | None]) -> None:
+        self._tilt_ref, self._down_ref = state
 
-    def _outer(self) -> tuple[float, float] | None:
-        return self._tilt_ref
+    def _outer(self) -> tuple[tuple[float, float] | None, float | None]:
+        return self._tilt_ref, self._down_ref
 
-    def command(self, est: QuadEstimate, ref: PositionReference, battery_v: float) -> MotorCommand:
+    def command(self, est: QuadEstimate, ref: PositionReference | AttitudeReference,
+                battery_v: float) -> MotorCommand:
         """``est`` from ``observer.quad.QuadEstimator`` (NED position and velocity, attitude, body
-        rates), ``ref`` the hover point, ``battery_v`` the terminal voltage measured (V)."""
+        rates), ``ref`` the hover point (or the attitude), ``battery_v`` the terminal voltage
+        measured (V)."""
+        if isinstance(ref, AttitudeReference):
+            return self._attitude_command(est, ref, battery_v)
         if not (_finite(*est[:15], ref.north_m, ref.east_m, ref.down_m, ref.yaw_rad, ref.vn_mps, ref.ve_mps,
                         ref.vd_mps, battery_v) and battery_v > 0.0):
             return self._reject()
@@ -436,12 +463,41 @@ class PositionCascadeLaw(_LawBase):
         lim = pd.tilt_limit_rad
         phi_ref = min(max(pd.kp_rad_per_m * e_right + pd.kd_rads_per_m * ev_right, -lim), lim)
         theta_ref = min(max(-(pd.kp_rad_per_m * e_fwd + pd.kd_rads_per_m * ev_fwd), -lim), lim)
+        return self._tilt_command(est, phi_ref, theta_ref, ref.yaw_rad, collective, v_oc, battery_v,
+                                  altitude_u, saturation, ref.down_m)
+
+    def _attitude_command(self, est: QuadEstimate, ref: AttitudeReference, battery_v: float) -> MotorCommand:
+        optional = tuple(v for v in (ref.yaw_rad, ref.thrust_n) if v is not None)
+        if not (_finite(*est[:15], ref.phi_rad, ref.theta_rad, ref.yaw_rate_radps, ref.vd_mps, *optional,
+                        battery_v) and battery_v > 0.0):
+            return self._reject()
+        dt = self.design.dt_s
+        v_oc = self._battery(battery_v)
+        if ref.thrust_n is None:
+            last = self._down_ref if self._down_ref is not None else est.down_m
+            down_ref = min(last + dt * ref.vd_mps, 0.0)
+            collective, altitude_u, saturation = self._altitude(est, down_ref, ref.vd_mps, v_oc)
+        else:   # the height where it is: a climb-rate reference taking over holds it
+            down_ref, collective, saturation = est.down_m, max(ref.thrust_n, 0.0), 0
+            altitude_u = collective - self.params.weight_n
+        yaw_ref = ref.yaw_rad
+        if yaw_ref is None:
+            last_yaw = self._yaw_ref if self._yaw_ref is not None else est.psi_rad
+            yaw_ref = wrap_pi(last_yaw + dt * ref.yaw_rate_radps)
+        return self._tilt_command(est, ref.phi_rad, ref.theta_rad, yaw_ref, collective, v_oc, battery_v,
+                                  altitude_u, saturation, down_ref)
+
+    def _tilt_command(self, est: QuadEstimate, phi_ref: float, theta_ref: float, yaw_ref: float,
+                      collective: float, v_oc: float, battery_v: float, altitude_u: float,
+                      saturation: int, down_ref: float) -> MotorCommand:
+        """The attitude loops on the tilt and heading references (their reference models moved
+        by the references' change), the thrust to the mixer."""
         last = self._tilt_ref if self._tilt_ref is not None else (phi_ref, theta_ref)
         axes = (self.roll.command(est.phi_rad - phi_ref, est.p_radps, 0.0, phi_ref - last[0]),
                 self.pitch.command(est.theta_rad - theta_ref, est.q_radps, 0.0, theta_ref - last[1]),
-                self._yaw_command(est, ref.yaw_rad))
-        return self._finish(collective, axes, v_oc, battery_v, altitude_u, saturation, ref.yaw_rad,
-                            (phi_ref, theta_ref), (phi_ref, theta_ref))
+                self._yaw_command(est, yaw_ref))
+        return self._finish(collective, axes, v_oc, battery_v, altitude_u, saturation, yaw_ref,
+                            ((phi_ref, theta_ref), down_ref), (phi_ref, theta_ref))
 
 
 VELOCITY_SCHEMES = ("traditional", "design1", "design2")
@@ -525,19 +581,20 @@ class VelocityLaw(_LawBase):
 LAWS = ("cascade", *VELOCITY_SCHEMES)
 """The quadrotor's laws: paper 001's position cascade and paper 002's three velocity schemes."""
 
-MODES = ("idle", "position", "velocity", "land")
+MODES = ("idle", "position", "velocity", "land", "attitude")
 
 
 @dataclass(frozen=True)
 class QuadReference:
     """What the quadrotor is asked to do from a moment on: ``mode`` ``idle`` (motors off on the
     ground), ``position`` (hold ``target``, a :class:`PositionReference`: the cascade's),
-    ``velocity`` (fly ``target``, a :class:`VelocityReference`: paper 002's laws'), or ``land``
+    ``velocity`` (fly ``target``, a :class:`VelocityReference`: paper 002's laws'), ``land``
     (descend to ``target``, a :class:`PositionReference` on the floor, then cut the motors; a
-    velocity law descends there with no horizontal speed)."""
+    velocity law descends there with no horizontal speed), or ``attitude`` (fly ``target``, an
+    :class:`AttitudeReference`: the cascade's attitude entry)."""
 
     mode: str
-    target: PositionReference | VelocityReference | None = None
+    target: PositionReference | VelocityReference | AttitudeReference | None = None
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -598,7 +655,10 @@ class QuadFlightLaw:
         nav = est.nav
         if ref.mode == "land" and self.flies == "velocity":   # to the floor, no horizontal speed
             target = VelocityReference(0.0, 0.0, target.down_m, target.yaw_rad)
-        if not isinstance(target, PositionReference if self.flies == "position" else VelocityReference):
+        if ref.mode == "attitude":
+            if self.flies != "position" or not isinstance(target, AttitudeReference):
+                raise ValueError(f"the {self.law} law has no attitude entry for {target!r}")
+        elif not isinstance(target, PositionReference if self.flies == "position" else VelocityReference):
             raise ValueError(f"the {self.law} law flies {self.flies} references, not {target!r}")
         self._inner_fresh = False
         args: tuple = ((nav, target, est.battery_v) if self.flies == "position"

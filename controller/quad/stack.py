@@ -33,7 +33,7 @@ from controller.quad.law import (
 from controller.stack import FlightStack, Telemetry
 
 _MOTORS = range(1, 5)
-_MODE_CODES = {"idle": 0.0, "position": 1.0, "velocity": 2.0, "land": 3.0}
+_MODE_CODES = {"idle": 0.0, "position": 1.0, "velocity": 2.0, "land": 3.0, "attitude": 4.0}
 
 #: one row per control tick of a flight, every column SI and absolute, NED; motors in channel
 #: order. ``u, v, w`` the body velocity over the ground, ``u_air…`` relative to the air;
@@ -76,7 +76,7 @@ _NAN6 = (math.nan,) * 6
 def reference_values(ref: QuadReference) -> tuple[float, ...]:
     """The log's reference columns: north, east, down of a position or landing target (NaN
     else), u, v of a velocity target (NaN else), the mode's code (0 idle, 1 position,
-    2 velocity, 3 land)."""
+    2 velocity, 3 land, 4 attitude)."""
     nan = math.nan
     t = ref.target
     if isinstance(t, PositionReference):

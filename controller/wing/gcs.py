@@ -244,7 +244,8 @@ class WingGcsProfile(GcsProfile):
         u = design.nominal.model.trim.u_mps + (throttle - 0.5) * 2.0 * float(values["STAB_U_SPAN"])
         return min(max(u, float(speeds[0])), float(speeds[-1]))
 
-    def stick_reference(self, design: Design, sticks: Sticks, values: Mapping[str, float]) -> Reference:
+    def stick_reference(self, design: Design, sticks: Sticks, values: Mapping[str, float],
+                        mode: ModeSpec | None = None) -> Reference:
         if sticks == (0.0, 0.0, 0.5, 0.0):
             # centred sticks: exactly the law's level-flight reference at the trim airspeed
             return Reference(design.nominal.model.trim.u_mps, 0.0, 0.0)
