@@ -1,8 +1,10 @@
 """The quadrotor's side of the ground-station link: its profile in one process (parameters,
-the design check, setpoints and failsafe references, the bumpless switch of a new design flown
-in closed loop), then a real quad SITL session driven by a pymavlink ground station: connect,
-parameters, a refused and a live re-design, OFFBOARD position setpoints flown, the failsafe's
-descent to the floor, disarm and arm, asserted on simulated time and the estimated position."""
+the design check, setpoints, sticks and failsafe references, the attitude modes' mapping, the
+bumpless switch of a new design flown in closed loop), then a real quad SITL session driven by
+a pymavlink ground station: connect, parameters, a refused and a live re-design, OFFBOARD
+position setpoints flown, STABILIZED by SET_MODE with MANUAL_CONTROL sticks, OFFBOARD attitude
+setpoints (SET_ATTITUDE_TARGET) flown and a rates-only one refused, the failsafe's descent to
+the floor, disarm and arm, asserted on simulated time, the estimated attitude and position."""
 
 from __future__ import annotations
 
@@ -266,7 +268,39 @@ def _wait_position(gcs: Gcs, target: tuple[float, float, float], tolerance_m: fl
     raise AssertionError(f"no LOCAL_POSITION_NED within {tolerance_m} m of {target} in {timeout_s:g} s")
 
 
-def test_a_ground_station_tunes_flies_offboard_and_lands_the_quad(tmp_path):
+def _streaming_until(gcs: Gcs, kind: str, where, timeout_s: float, stream):
+    """The first message of type ``kind`` for which ``where(m)``, ``stream()`` called every
+    50 ms meanwhile."""
+    import time
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        stream()
+        for m in gcs.collect(0.05):
+            if m.get_type() == kind and where(m):
+                return m
+    raise AssertionError(f"no {kind} (as asked) within {timeout_s:g} s")
+
+
+def _wait_mode(gcs: Gcs, main: int, timeout_s: float, stream) -> None:
+    """The vehicle's HEARTBEAT in PX4 main mode ``main`` (``stream()`` called meanwhile)."""
+    _streaming_until(gcs, "HEARTBEAT", lambda m: m.get_srcComponent() == 1 and m.custom_mode == px4.custom_mode(main),
+                     timeout_s, stream)
+
+
+def _wait_attitude(gcs: Gcs, done, timeout_s: float, stream=None):
+    """The first ATTITUDE for which ``done(m)`` (``stream()`` called between reads)."""
+    import time
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if stream is not None:
+            stream()
+        m = gcs.wait("ATTITUDE", 5.0)
+        if done(m):
+            return m
+    raise AssertionError(f"no ATTITUDE as asked in {timeout_s:g} s")
+
+
+def test_a_ground_station_tunes_flies_offboard_and_lands_the_quad(tmp_path, design):
     session = Session("--airframe", "quad", "--lockstep", "--duration", "100000", state=tmp_path / "state")
     gcs = Gcs(session.port)
     try:
@@ -275,9 +309,9 @@ def test_a_ground_station_tunes_flies_offboard_and_lands_the_quad(tmp_path):
         assert hb.custom_mode == px4.custom_mode(px4.MAIN_POSCTL) and hb.base_mode & px4.MAV_MODE_FLAG_SAFETY_ARMED
         assert gcs.command(px4.CMD_REQUEST_MESSAGE, px4.MSG_AUTOPILOT_VERSION).result == px4.RESULT_ACCEPTED
         caps = next(m for m in gcs.seen if m.get_type() == "AUTOPILOT_VERSION").capabilities
-        assert caps & px4.CAP_SET_POSITION_TARGET_LOCAL_NED and not caps & px4.CAP_SET_ATTITUDE_TARGET
+        assert caps & px4.CAP_SET_POSITION_TARGET_LOCAL_NED and caps & px4.CAP_SET_ATTITUDE_TARGET
         params = gcs.params()
-        assert {"ATT_RP_WN", "ALT_KP", "POS_KP", "EST_MAH_KP", "COM_OF_LOSS_T"} <= set(params)
+        assert {"ATT_RP_WN", "ALT_KP", "POS_KP", "EST_MAH_KP", "COM_OF_LOSS_T", "STAB_TILT_MAX"} <= set(params)
         assert params["MAV_TYPE"].param_value != 0
         # the take-off on its own: calibrated on the floor, then 1 m above the home point
         _wait_position(gcs, (0.0, 0.0, -1.0), 0.1, 60.0)
@@ -286,7 +320,7 @@ def test_a_ground_station_tunes_flies_offboard_and_lands_the_quad(tmp_path):
         battery = gcs.wait("BATTERY_STATUS", 5.0)
         assert 3.0 < battery.voltages[0] * 1e-3 < 4.3 and battery.current_battery > 0   # measured
         assert gcs.wait("EXTENDED_SYS_STATE", 5.0).landed_state == px4.LANDED_STATE_IN_AIR
-        assert gcs.command(px4.CMD_DO_SET_MODE, 1, px4.MAIN_STABILIZED, 0).result == px4.RESULT_DENIED
+        assert gcs.command(px4.CMD_DO_SET_MODE, 1, px4.MAIN_ACRO, 0).result == px4.RESULT_DENIED
         # an unstable altitude loop: designed, checked, refused, the old value echoed
         _set(gcs, "ALT_KD", 0.0)
         gcs.wait_text(r"design refused, the flying one kept: the altitude loop is not stable", 120.0)
@@ -311,13 +345,54 @@ def test_a_ground_station_tunes_flies_offboard_and_lands_the_quad(tmp_path):
         start_s = _position(gcs).time_boot_ms * 1e-3
         there = _wait_position(gcs, target, 0.1, 60.0, stream)
         assert there.time_boot_ms * 1e-3 - start_s < 8.0      # simulated seconds
-        assert gcs.wait("HEARTBEAT", 3.0).custom_mode == px4.custom_mode(px4.MAIN_OFFBOARD)
-        # the setpoints stop: it holds where it is and descends to the floor, motors cut
-        gcs.wait_text(r"Failsafe: offboard setpoints lost: holding north \+0\.5\d m, east -0\.3\d m "
-                      "and descending to land", 10.0)
+        _wait_mode(gcs, px4.MAIN_OFFBOARD, 3.0, stream)
+        # STABILIZED by SET_MODE: half stick forward and right tilts it nose down, right wing
+        # down (the tilt STAB_TILT_MAX of full stick), and it speeds up north and east
+        tilt = params["STAB_TILT_MAX"].param_value
+
+        def sticks() -> None:
+            gcs.send(gcs.mav.manual_control_encode(1, 500, 500, 500, 0, 0))
+        sticks()
+        gcs.send(gcs.mav.set_mode_encode(1, px4.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                                         px4.custom_mode(px4.MAIN_STABILIZED)))
+        start_ms = gcs.wait("ATTITUDE", 3.0).time_boot_ms
+        gcs.wait_text(r"^mode STABILIZED$", 5.0)
+        tilted = _wait_attitude(gcs, lambda m: m.time_boot_ms - start_ms >= 500, 30.0, sticks)
+        assert (tilted.roll, tilted.pitch) == pytest.approx((0.5 * tilt, -0.5 * tilt), abs=0.03)
+        moving = _position(gcs)
+        assert moving.vx > 0.2 and moving.vy > 0.2, (moving.vx, moving.vy)
+        # OFFBOARD by SET_ATTITUDE_TARGET (rates ignored): nose up and left wing down (braking),
+        # the thrust that holds the weight; it tilts there
+        roll, pitch = -0.15, 0.15
+        full_n = design.params.weight_n + design.altitude.u_max_n
+        thrust = design.params.weight_n / (full_n * math.cos(roll) * math.cos(pitch))
+
+        def attitude() -> None:
+            sticks()
+            gcs.send(gcs.mav.set_attitude_target_encode(0, 1, 1, 7, list(attitude_quaternion(roll, pitch, 0.0)),
+                                                        0, 0, 0, thrust))
+        attitude()
+        assert gcs.command(px4.CMD_DO_SET_MODE, 1, px4.MAIN_OFFBOARD, 0).result == px4.RESULT_ACCEPTED
+        start_ms = gcs.wait("ATTITUDE", 3.0).time_boot_ms
+        there = _wait_attitude(gcs, lambda m: m.time_boot_ms - start_ms >= 500, 30.0, attitude)
+        assert (there.roll, there.pitch) == pytest.approx((roll, pitch), abs=0.03)
+        # body rates alone are refused, said
+        gcs.seen = [m for m in gcs.seen if m.get_type() != "STATUSTEXT"]   # the texts from here on
+        gcs.send(gcs.mav.set_attitude_target_encode(0, 1, 1, 128, [1, 0, 0, 0], 0.5, 0, 0, thrust))
+        gcs.wait_text(r"SET_ATTITUDE_TARGET ignored: no attitude .*ACRO", 5.0)
+        # level at the hover thrust, a short setpoint timeout (the failsafe timers run on the
+        # wall clock, the lockstep flight faster), then the setpoints stop: it holds where it
+        # is and descends to the floor, motors cut
+        roll, pitch, thrust = 0.0, 0.0, design.params.weight_n / full_n
+        _set(gcs, "COM_OF_LOSS_T", 0.2)
+        _streaming_until(gcs, "PARAM_VALUE", lambda m: m.param_id == "COM_OF_LOSS_T" and m.param_value < 0.3,
+                         5.0, attitude)
+        said = gcs.wait_text(r"Failsafe: offboard setpoints lost: holding north [-+]\d+\.\d+ m, east "
+                             r"[-+]\d+\.\d+ m and descending to land", 10.0)
+        held = [float(v) for v in re.findall(r"[-+]\d+\.\d+", said)]
         gcs.wait("EXTENDED_SYS_STATE", 60.0, lambda m: m.landed_state == px4.LANDED_STATE_ON_GROUND)
         floor = _position(gcs)
-        assert floor.z > -0.1 and math.hypot(floor.x - 0.5, floor.y + 0.3) < 0.15
+        assert floor.z > -0.1 and math.hypot(floor.x - held[0], floor.y - held[1]) < 0.15
         assert gcs.wait("VFR_HUD", 3.0).throttle == 0
         # on the floor it disarms without the force code; armed in Position it takes off again
         assert gcs.command(px4.CMD_COMPONENT_ARM_DISARM, 0).result == px4.RESULT_ACCEPTED
