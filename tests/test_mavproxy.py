@@ -24,6 +24,8 @@ from pathlib import Path
 
 import pytest
 
+from controller.gcs.commander import vehicle_parameters
+from controller.quad.gcs import PROFILE as QUAD_PROFILE
 from gcs_client import ENV, ROOT, Session
 
 MAVPROXY = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent)) or shutil.which("mavproxy.py")
@@ -153,7 +155,7 @@ def test_mavproxy_sees_tunes_and_lands_the_quadrotor(tmp_path: Path):
         heartbeat = console.run("status HEARTBEAT", r"HEARTBEAT \{type : (\d+), autopilot : (\d+),.*custom_mode : (\d+)")
         assert heartbeat.groups() == ("2", "12", str(3 << 16))            # a PX4 quadrotor in POSCTL
         n = int(console.run("param fetch", r"Received (\d+) parameters", 30).group(1))
-        assert n == 30
+        assert n == len(vehicle_parameters(QUAD_PROFILE))
         assert float(console.run("param show ATT_RP_WN", r"ATT_RP_WN\s+([-+\d.eE]+)").group(1)) == 20.0
         console.run("param set POS_STICK_XY 2.5", r"AP: POS_STICK_XY = 2.5")
         for _ in range(60):   # the take-off: 1 m above the home point (NED: z -1)
