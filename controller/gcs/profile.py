@@ -19,8 +19,8 @@ its flight stack, ``FlightStack.gcs_profile()``, an object of this interface:
 
 A profile is stateless: each method takes the design it works on. The link process and the
 flight node each hold one: the wing's in ``controller.wing.gcs``, the quadrotor's (its own
-modes, OFFBOARD by SET_POSITION_TARGET_LOCAL_NED, its failsafe: hold and descend) in
-``controller.quad.gcs``; docs/gcs.md says how.
+modes, OFFBOARD by SET_POSITION_TARGET_LOCAL_NED or SET_ATTITUDE_TARGET, its failsafe: hold
+and descend) in ``controller.quad.gcs``; docs/gcs.md says how.
 """
 
 from __future__ import annotations
