@@ -49,7 +49,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
         if not args.json:
             print(f"\r  flying {scenario.name}: {t:5.1f} / {total:.0f} s", end="", file=sys.stderr, flush=True)
 
-    from flightnode.harness import RunOptions, fly_inprocess
+    from flightnode.harness import RunOptions, flight_report, fly_inprocess
     from sitl.faults import FaultError, check_link_faults
     options = RunOptions(observer=args.observer, seed=args.seed, law=law, position_source=position,
                          wind_ned_mps=args.wind, turbulence=args.turbulence, pitot=args.pitot,
@@ -72,14 +72,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
             return EXIT_LINK_FAILURE
     if not args.json:
         print(file=sys.stderr)
-    report = stack.evaluate(log, design)
-    report["design"] = stack.design_label(design)
-    report["transport"] = "in-process" if args.in_process else "mavlink"
-    report["law"] = log.law
-    report["pitot"] = args.pitot
-    if log.events or log.failsafe:   # what the node detected (controller.health): none, no keys
-        report["events"] = log.events
-        report["failsafe"] = log.failsafe
+    report = flight_report(stack, design, log, "in-process" if args.in_process else "mavlink", args.pitot)
     if args.csv:
         log.write_csv(args.csv)
     if args.plot:

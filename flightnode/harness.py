@@ -117,6 +117,21 @@ def world_options(airframe: AirframeDescription, stack: Any, design: Any, scenar
                         **world_choices(stack, design, scenario, options))
 
 
+def flight_report(stack: Any, design: Any, log: FlightLog, transport: str, pitot: bool) -> dict:
+    """What ``fly --json`` prints of a flight (and a campaign keeps): the stack's evaluation, the
+    design, the transport, the law, the pitot, and what the node detected (``controller.health``;
+    no keys when it detected nothing)."""
+    report = stack.evaluate(log, design)
+    report["design"] = stack.design_label(design)
+    report["transport"] = transport
+    report["law"] = log.law
+    report["pitot"] = pitot
+    if log.events or log.failsafe:
+        report["events"] = log.events
+        report["failsafe"] = log.failsafe
+    return report
+
+
 def aiding_of(time_usec: int, sample: SensorSample, fixes: SensorSample | None) -> Aiding:
     """The aiding a flight node has with the IMU sample at ``time_usec``: the barometer and
     magnetometer of its own ``sample``, the fixes of the tick before (``fixes``: they follow that

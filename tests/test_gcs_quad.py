@@ -380,10 +380,20 @@ def test_a_ground_station_tunes_flies_offboard_and_lands_the_quad(tmp_path, desi
         gcs.seen = [m for m in gcs.seen if m.get_type() != "STATUSTEXT"]   # the texts from here on
         gcs.send(gcs.mav.set_attitude_target_encode(0, 1, 1, 128, [1, 0, 0, 0], 0.5, 0, 0, thrust))
         gcs.wait_text(r"SET_ATTITUDE_TARGET ignored: no attitude .*ACRO", 5.0)
+        # Hold (AUTO.LOITER) until it is still: the failsafe's point below is taken at rest, not
+        # at a speed that would depend on the lockstep's pace against the wall-clock timers
+        def centred() -> None:
+            gcs.send(gcs.mav.manual_control_encode(1, 0, 0, 500, 0, 0))
+        assert gcs.command(px4.CMD_DO_SET_MODE, 1, px4.MAIN_AUTO, px4.SUB_AUTO_LOITER).result == px4.RESULT_ACCEPTED
+        _streaming_until(gcs, "LOCAL_POSITION_NED", lambda m: math.hypot(m.vx, m.vy) < 0.05, 60.0, centred)
         # level at the hover thrust, a short setpoint timeout (the failsafe timers run on the
         # wall clock, the lockstep flight faster), then the setpoints stop: it holds where it
         # is and descends to the floor, motors cut
         roll, pitch, thrust = 0.0, 0.0, design.params.weight_n / full_n
+        for _ in range(5):
+            attitude()
+            gcs.collect(0.05)
+        assert gcs.command(px4.CMD_DO_SET_MODE, 1, px4.MAIN_OFFBOARD, 0).result == px4.RESULT_ACCEPTED
         _set(gcs, "COM_OF_LOSS_T", 0.2)
         _streaming_until(gcs, "PARAM_VALUE", lambda m: m.param_id == "COM_OF_LOSS_T" and m.param_value < 0.3,
                          5.0, attitude)
@@ -392,9 +402,7 @@ def test_a_ground_station_tunes_flies_offboard_and_lands_the_quad(tmp_path, desi
         held = [float(v) for v in re.findall(r"[-+]\d+\.\d+", said)]
         gcs.wait("EXTENDED_SYS_STATE", 60.0, lambda m: m.landed_state == px4.LANDED_STATE_ON_GROUND)
         floor = _position(gcs)
-        # the point is taken while it still moves (how far depends on the lockstep's speed
-        # against the wall-clock timeout): it brakes back to it while it descends
-        assert floor.z > -0.1 and math.hypot(floor.x - held[0], floor.y - held[1]) < 0.5
+        assert floor.z > -0.1 and math.hypot(floor.x - held[0], floor.y - held[1]) < 0.15
         assert gcs.wait("VFR_HUD", 3.0).throttle == 0
         # on the floor it disarms without the force code; armed in Position it takes off again
         assert gcs.command(px4.CMD_COMPONENT_ARM_DISARM, 0).result == px4.RESULT_ACCEPTED

@@ -89,7 +89,7 @@ def fly_run(params: dict[str, Any], workdir: Path, keep: bool) -> tuple[dict, An
     """Fly one run: (report, log, tlog path or None)."""
     from aircraft.registry import find_airframe
     from flightnode.args import position_of
-    from flightnode.harness import fly_inprocess
+    from flightnode.harness import flight_report, fly_inprocess
     airframe = find_airframe(params["airframe"])
     stack = airframe.load_stack()
     scenario = airframe.load_scenarios()[params["scenario"]]
@@ -105,13 +105,8 @@ def fly_run(params: dict[str, Any], workdir: Path, keep: bool) -> tuple[dict, An
         tlog = workdir / "run.tlog" if keep else None
         log = fly_mavlink(airframe, design, scenario, options,
                           MavlinkOptions(tlog=None if tlog is None else str(tlog), speed=params.get("speed")))
-    report = stack.evaluate(log, design)
-    report["design"] = stack.design_label(design)
-    report["transport"] = "in-process" if params["driver"] == "in-process" else "mavlink"
-    if log.events or log.failsafe:   # as ``fly`` reports them
-        report["events"] = log.events
-        report["failsafe"] = log.failsafe
-    return report, log, tlog
+    transport = "in-process" if params["driver"] == "in-process" else "mavlink"
+    return flight_report(stack, design, log, transport, options.pitot), log, tlog
 
 
 def survived(report: dict, envelope: tuple[str, ...]) -> bool:
