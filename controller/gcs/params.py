@@ -230,3 +230,8 @@ class ParamTable:
             spec = self.spec(name)
             if spec is not None and (spec.read_only or spec.check(value) is None):
                 self._values[name] = spec.normalise(value)
+
+
+def index_of(table: Mapping[int, str], value: str) -> int:
+    """The integer a choice parameter's ``table`` gives ``value``."""
+    return next(k for k, v in table.items() if v == value)

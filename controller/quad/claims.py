@@ -222,7 +222,8 @@ def evaluate(log, design: QuadDesign) -> dict:
         a, b = _segment_start(log, 2)
         on_gps = design.options.position_source == "gps"
         east, ve = (log["east_est_m"], log["ve_est_mps"]) if on_gps else (log["east_m"], log["ve_mps"])
-        band_m, band_mps = (GPS_HOVER_BAND_M, GPS_HOVER_BAND_MPS) if on_gps else (HOVER_BAND_M, HOVER_BAND_MPS)
+        band_m, band_mps = ((GPS_HOVER_BAND_M, GPS_HOVER_BAND_MPS) if on_gps
+                            else (HOVER_BAND_M, HOVER_BAND_MPS))
         r = responses["y (east) step"] = response(t, east, a, b, log["east_ref_m"][t >= a][0])
         hover = hover_by(t, [east - log["east_ref_m"], ve, h + log["down_ref_m"]], [band_m, band_mps, band_m])
         extra["hovering_from_s"] = hover

@@ -54,7 +54,7 @@ import numpy as np
 from common.errors import InputError
 from controller.flight_controller import FlightController
 from controller.gcs import px4
-from controller.gcs.params import DESIGN, MODE, ParamSpec
+from controller.gcs.params import DESIGN, MODE, ParamSpec, index_of
 from controller.gcs.profile import (
     KIND_AUTO, KIND_HOLD, KIND_OFFBOARD, KIND_STABILIZED, SENSORS_PRESENT, BatteryState, GcsProfile,
     ModeSpec, Sticks, VehicleView,
@@ -72,20 +72,10 @@ _KINDS = dict(enumerate(ESTIMATORS))
 _IGNORE_POSITION = 1 | 2 | 4
 _IGNORE_YAW = 1024
 _FRAME_LOCAL_NED = 1
-#: SET_ATTITUDE_TARGET type_mask bits (common.xml ATTITUDE_TARGET_TYPEMASK): 1 = ignore, but
-#: THRUST_BODY_SET (1: thrust_body instead of thrust)
-_IGNORE_RATES = (1, 2, 4)
-_THRUST_BODY_SET = 32
-_IGNORE_THROTTLE = 64
-_IGNORE_ATTITUDE = 128
 #: Altitude's throttle band about the centre that holds the height (PX4's MPC_HOLD_DZ default)
 _ALT_HOLD_BAND = 0.1
 #: how far an offboard position may be from the home point (a flying room's size, m)
 _OFFBOARD_REACH_M = 50.0
-
-
-def _index_of(table: Mapping[int, str], value: str) -> int:
-    return next(k for k, v in table.items() if v == value)
 
 
 def _specs() -> list[ParamSpec]:
@@ -248,7 +238,7 @@ class QuadGcsProfile(GcsProfile):
         return _KINDS[int(values.get("EST_KIND", 0))]
 
     def estimator_value(self, kind: str) -> dict[str, float]:
-        return {"EST_KIND": _index_of(_KINDS, kind)}
+        return {"EST_KIND": index_of(_KINDS, kind)}
 
     def check_design(self, design: QuadDesign, estimator: str) -> str | None:
         """Each loop's closed loop and each estimator's error dynamics, computed here from the
@@ -379,11 +369,11 @@ class QuadGcsProfile(GcsProfile):
     def _attitude_setpoint(self, design: QuadDesign, msg: Any, current: Any,
                            values: Mapping[str, float]) -> QuadReference | str:
         mask = msg.type_mask
-        if mask & _IGNORE_ATTITUDE:
+        if mask & px4.ATTITUDE_TARGET_IGNORE_ATTITUDE:
             return ("no attitude (type_mask bit 7): body rates alone (ACRO) are not flown by the "
                     "quadrotor")
         rates = (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate)
-        if any(not mask & bit and rate != 0.0 for bit, rate in zip(_IGNORE_RATES, rates)):
+        if any(not mask & bit and rate != 0.0 for bit, rate in zip(px4.ATTITUDE_TARGET_IGNORE_RATES, rates)):
             return ("body rates are not flown, the attitude is: ignore them (type_mask bits 0-2) "
                     "or send zeros")
         w, x, y, z = (float(c) for c in msg.q)
@@ -396,11 +386,11 @@ class QuadGcsProfile(GcsProfile):
         pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
         yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
         lim = float(values["STAB_TILT_MAX"])
-        if mask & _IGNORE_THROTTLE:
+        if mask & px4.ATTITUDE_TARGET_IGNORE_THROTTLE:
             kept = current.target if isinstance(current, QuadReference) else None
             thrust_n = (kept.thrust_n if isinstance(kept, AttitudeReference) and kept.thrust_n is not None
                         else design.params.weight_n)
-        elif mask & _THRUST_BODY_SET:   # not a field of the common dialect pymavlink parses
+        elif mask & px4.ATTITUDE_TARGET_THRUST_BODY_SET:   # no field of the common dialect pymavlink parses
             return "thrust_body (type_mask bit 5) is not taken: send thrust"
         else:
             thrust = float(msg.thrust)

@@ -31,7 +31,7 @@ from aircraft.wing.mixer import elevator_aileron, elevons
 from common.errors import InputError
 from controller.flight_controller import FlightController
 from controller.gcs import px4
-from controller.gcs.params import DESIGN, LIVE, MODE, ParamSpec
+from controller.gcs.params import DESIGN, LIVE, MODE, ParamSpec, index_of
 from controller.gcs.profile import (
     KIND_AUTO, KIND_HOLD, KIND_MANUAL, KIND_OFFBOARD, KIND_STABILIZED, BatteryState, GcsProfile,
     ModeSpec, Sticks, VehicleView,
@@ -50,17 +50,10 @@ _TURBULENCE = {0: "light", 1: "moderate", 2: "severe"}
 _ESTIMATORS = {0: "improved", 1: "baseline"}
 #: the wing's 3S pack: what the flight node knows of it (it has no battery sensor)
 _CELLS = 3
-# SET_ATTITUDE_TARGET type_mask bits (common.xml ATTITUDE_TARGET_TYPEMASK): 1 = ignore
-_IGNORE_THROTTLE = 64
-_IGNORE_ATTITUDE = 128
-
-
-def _index_of(table: Mapping[int, str], value: str) -> int:
-    return next(k for k, v in table.items() if v == value)
 
 
 def _design_specs() -> list[ParamSpec]:
-    s = [ParamSpec("DSGN_METHOD", "int", _index_of(_METHODS, _D.method), 0, 1, "",
+    s = [ParamSpec("DSGN_METHOD", "int", index_of(_METHODS, _D.method), 0, 1, "",
                    "design method: 0 LQR, 1 the paper's pole rule", DESIGN, _METHODS),
          ParamSpec("DSGN_AIRSPD", "float", _D.airspeed_mps, 12.0, 22.0, "m/s",
                    "design (trim) airspeed, the centre of the airspeed schedule", DESIGN),
@@ -83,12 +76,12 @@ def _design_specs() -> list[ParamSpec]:
     for i, value in enumerate(_D.observer_poles):
         s.append(ParamSpec(f"OBS_POLE_{i + 1}", "float", value, -150.0, -0.1, "1/s",
                            f"observer acquisition pole {i + 1} (paper eq. 48)", DESIGN))
-    s += [ParamSpec("OBS_GAIN", "int", _index_of(_GAINS, _D.observer_gain), 0, 1, "",
+    s += [ParamSpec("OBS_GAIN", "int", index_of(_GAINS, _D.observer_gain), 0, 1, "",
                     "observer gain after the acquisition: 0 the cruise (Kalman) gain, 1 the "
                     "acquisition poles throughout", DESIGN, _GAINS),
           ParamSpec("OBS_ACQ_T", "float", _D.acquisition_s, 0.0, 30.0, "s",
                     "acquisition: the warm-up at trim commands and acquisition gain", DESIGN),
-          ParamSpec("OBS_TURB", "int", _index_of(_TURBULENCE, _D.design_turbulence), 0, 2, "",
+          ParamSpec("OBS_TURB", "int", index_of(_TURBULENCE, _D.design_turbulence), 0, 2, "",
                     "turbulence the cruise gain is designed for", DESIGN, _TURBULENCE),
           ParamSpec("SENS_OBSERVER", "int", 0, 0, 1, "",
                     "the estimator that flies: 0 improved (the propeller as airspeed probe), "
@@ -168,10 +161,10 @@ class WingGcsProfile(GcsProfile):
 
     def design_values(self, design: Design) -> dict[str, float]:
         o = design.options
-        out = {"DSGN_METHOD": _index_of(_METHODS, o.method), "DSGN_AIRSPD": o.airspeed_mps,
+        out = {"DSGN_METHOD": index_of(_METHODS, o.method), "DSGN_AIRSPD": o.airspeed_mps,
                "DSGN_MIN_RE": o.min_real_part, "DSGN_CLIMB_MRG": o.climb_thrust_margin,
-               "OBS_GAIN": _index_of(_GAINS, o.observer_gain), "OBS_ACQ_T": o.acquisition_s,
-               "OBS_TURB": _index_of(_TURBULENCE, o.design_turbulence)}
+               "OBS_GAIN": index_of(_GAINS, o.observer_gain), "OBS_ACQ_T": o.acquisition_s,
+               "OBS_TURB": index_of(_TURBULENCE, o.design_turbulence)}
         out.update({f"DSGN_IPOLE_{n}": p for n, p in zip(("U", "PHI", "GAM"), o.integrator_poles)})
         out.update({f"LQR_XMAX_{n}": x for n, x in zip(_STATES, o.lqr_state_max)})
         out.update({f"LQR_ZMAX_{n}": x for n, x in zip(("U", "PHI", "GAMMA"), o.lqr_integral_max)})
@@ -183,7 +176,7 @@ class WingGcsProfile(GcsProfile):
         return _ESTIMATORS[int(values.get("SENS_OBSERVER", 0))]
 
     def estimator_value(self, kind: str) -> dict[str, float]:
-        return {"SENS_OBSERVER": _index_of(_ESTIMATORS, kind)}
+        return {"SENS_OBSERVER": index_of(_ESTIMATORS, kind)}
 
     def check_design(self, design: Design, estimator: str) -> str | None:
         """Each schedule point's closed loop (the augmented A - B [K K_i] of its own linear
@@ -261,7 +254,7 @@ class WingGcsProfile(GcsProfile):
             current = Reference(design.nominal.model.trim.u_mps, 0.0, 0.0)
         u, phi, gamma = current.u_mps, current.phi_rad, current.gamma_rad
         mask = msg.type_mask
-        if not mask & _IGNORE_ATTITUDE:
+        if not mask & px4.ATTITUDE_TARGET_IGNORE_ATTITUDE:
             w, x, y, z = (float(c) for c in msg.q)
             norm = math.sqrt(w * w + x * x + y * y + z * z)
             if not math.isfinite(norm) or norm < 1e-6:
@@ -272,7 +265,7 @@ class WingGcsProfile(GcsProfile):
             lim_phi, lim_gamma = float(values["STAB_PHI_MAX"]), float(values["STAB_GAM_MAX"])
             phi = min(max(roll, -lim_phi), lim_phi)
             gamma = min(max(pitch, -lim_gamma), lim_gamma)
-        if not mask & _IGNORE_THROTTLE:
+        if not mask & px4.ATTITUDE_TARGET_IGNORE_THROTTLE:
             thrust = float(msg.thrust)
             if not (math.isfinite(thrust) and 0.0 <= thrust <= 1.0):
                 return f"thrust {thrust} is not in 0..1"
