@@ -26,9 +26,9 @@ class Flight:
 
 
 def _fly_one(task: tuple[str, Any, Flight, bool]) -> dict:
-    """The stack's report of one flight, with what was flown (``law``, ``pitot``, ``seed``)."""
+    """What ``fly --json`` reports of one flight (``harness.flight_report``), with its seed and duration."""
     from aircraft.registry import find_airframe
-    from flightnode.harness import RunOptions, fly_inprocess
+    from flightnode.harness import RunOptions, flight_report, fly_inprocess
     name, design, flight, quiet = task
     if quiet:   # a flight that diverges says so in its report; hundreds of them need not log it
         logging.getLogger().setLevel(logging.ERROR)
@@ -37,9 +37,8 @@ def _fly_one(task: tuple[str, Any, Flight, bool]) -> dict:
     scenario = airframe.load_scenarios()[flight.scenario]
     log_ = fly_inprocess(airframe, design, scenario,
                          RunOptions(law=flight.law, seed=flight.seed, pitot=flight.pitot))
-    report = stack.evaluate(log_, design)
-    report.update(law=log_.law, pitot=flight.pitot, seed=flight.seed,
-                  duration_s=scenario.duration_s)
+    report = flight_report(stack, design, log_, "in-process", flight.pitot)
+    report.update(seed=flight.seed, duration_s=scenario.duration_s)
     return report
 
 
