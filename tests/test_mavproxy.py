@@ -29,6 +29,8 @@ from controller.quad.gcs import PROFILE as QUAD_PROFILE
 from gcs_client import ENV, ROOT, Session
 
 MAVPROXY = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent)) or shutil.which("mavproxy.py")
+MAVPROXY_MISSING = ("MAVProxy is not installed: the README's test command installs it "
+                    "(pip install --no-deps mavproxy==1.8.75)")
 
 
 class Console:
@@ -83,10 +85,8 @@ class Console:
         return "\n".join(self.lines)
 
 
-@pytest.mark.skipif(MAVPROXY is None and not os.environ.get("CI"),
-                    reason="MAVProxy is not installed: pip install --no-deps mavproxy==1.8.75 pyserial")
 def test_mavproxy_flies_the_vehicle(tmp_path: Path):
-    assert MAVPROXY is not None, "MAVProxy must be installed in CI (the README's test set-up)"
+    assert MAVPROXY is not None, MAVPROXY_MISSING
     session = Session("--scenario", "steps", "--speed", "1", state=tmp_path / "state", send_to=True)
     port = session.port
     mission = tmp_path / "mission.txt"
@@ -140,12 +140,10 @@ def test_mavproxy_flies_the_vehicle(tmp_path: Path):
     print(text)
 
 
-@pytest.mark.skipif(MAVPROXY is None and not os.environ.get("CI"),
-                    reason="MAVProxy is not installed: pip install --no-deps mavproxy==1.8.75 pyserial")
 def test_mavproxy_sees_tunes_and_lands_the_quadrotor(tmp_path: Path):
     """The quad as MAVProxy sees it: a PX4 quadrotor in Position, its parameters, a stick span
     set, its local position, Land asked for, then disarmed on the floor without the force code."""
-    assert MAVPROXY is not None, "MAVProxy must be installed in CI (the README's test set-up)"
+    assert MAVPROXY is not None, MAVPROXY_MISSING
     session = Session("--airframe", "quad", "--speed", "1", "--duration", "300",
                       state=tmp_path / "state", send_to=True)
     console = Console([sys.executable, "-u", MAVPROXY, f"--master=udp:127.0.0.1:{session.port}",

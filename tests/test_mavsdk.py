@@ -13,7 +13,6 @@ import pytest
 
 from gcs_client import Session
 
-mavsdk = pytest.importorskip("mavsdk", reason="MAVSDK is installed by the test extra")
 
 
 def _name(value) -> str:
